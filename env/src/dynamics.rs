@@ -1,0 +1,446 @@
+//! Exact reduced-coordinate dynamics of the free-falling robot.
+//!
+//! Everything here is expressed in the shape frame S of MODEL.md (x toward the
+//! head, y to the cat's left, z dorsal, origin at the waist point O). Given the
+//! shape motion (q, q̇, q̈) of the five servo joints, [`ShapeFrame::new`]
+//! computes every body's pose, its velocity and acceleration relative to S, the
+//! locked inertia tensor about the centre of mass and the shape momentum `h`, so
+//! that the total angular momentum about the centre of mass is
+//!
+//! ```text
+//! L_S = I_lock(q) ω + h(q, q̇)
+//! ```
+//!
+//! with ω the angular velocity of S (S coordinates). In free fall L is constant
+//! in the world, so ω = I_lock⁻¹ (Rᵀ L − h): this is the base's whole equation
+//! of motion. [`ShapeFrame::inverse_dynamics`] then gives the servo torques
+//! (Kane's method: the generalized inertia forces of the five joint
+//! coordinates), with the base acceleration ω̇ chosen so that dL/dt = 0.
+//! Gravity is uniform, so it does no work on the shape and drops out in the
+//! freely falling centre-of-mass frame.
+//!
+//! Joint order everywhere: q2 (fore-leg swing), q3 (hind-leg swing), q5 (front
+//! twist), q7 (waist bend), q9 (back twist).
+
+use crate::model::RobotModel;
+use nalgebra::{Matrix3, Vector3};
+
+/// Bodies with mass, in this order.
+pub const BODY_NAMES: [&str; 4] = ["front_torso", "back_torso", "fore_legs", "hind_legs"];
+/// Index of the front torso half F.
+pub const FRONT: usize = 0;
+/// Index of the back torso half B.
+pub const BACK: usize = 1;
+/// Index of the fore legs Lf.
+pub const FORE_LEGS: usize = 2;
+/// Index of the hind legs Lb.
+pub const HIND_LEGS: usize = 3;
+
+/// Constants of a model that the dynamics need, precomputed once.
+#[derive(Debug, Clone, Copy)]
+pub struct MassProperties {
+    /// Masses of F, B, Lf, Lb, kg.
+    pub mass: [f64; 4],
+    pub total_mass: f64,
+    /// Principal inertias about each body's centre of mass in its own frame, kg m².
+    /// Torso: x along its axis. Legs: z along the legs (d = −z_L), y the pivot axis.
+    pub inertia_body: [Vector3<f64>; 4],
+    /// Torso length H, m.
+    pub torso_length: f64,
+    /// Torso radius R, m.
+    pub torso_radius: f64,
+    /// Leg radius r, m.
+    pub leg_radius: f64,
+    /// Leg length h, m.
+    pub leg_length: f64,
+}
+
+impl MassProperties {
+    pub fn new(model: &RobotModel) -> Self {
+        let (m_t, rr, hh) = (
+            model.torso.mass_kg,
+            model.torso.radius_m,
+            model.torso.length_m,
+        );
+        let (m_l, r, h) = (model.legs.mass_kg, model.legs.radius_m, model.legs.length_m);
+        let torso = Vector3::new(
+            0.5 * m_t * rr * rr,
+            m_t * (3.0 * rr * rr + hh * hh) / 12.0,
+            m_t * (3.0 * rr * rr + hh * hh) / 12.0,
+        );
+        // Two cylinders of m/2 at ±(R − r) along y_L.
+        let off2 = (rr - r) * (rr - r);
+        let trans = m_l * (3.0 * r * r + h * h) / 12.0;
+        let legs = Vector3::new(trans + m_l * off2, trans, 0.5 * m_l * r * r + m_l * off2);
+        MassProperties {
+            mass: [m_t, m_t, m_l, m_l],
+            total_mass: 2.0 * (m_t + m_l),
+            inertia_body: [torso, torso, legs, legs],
+            torso_length: hh,
+            torso_radius: rr,
+            leg_radius: r,
+            leg_length: h,
+        }
+    }
+}
+
+/// Shape motion of the five joints at one instant: angles (rad), rates (rad/s),
+/// accelerations (rad/s²), order q2, q3, q5, q7, q9.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ShapeMotion {
+    pub q: [f64; 5],
+    pub qd: [f64; 5],
+    pub qdd: [f64; 5],
+}
+
+/// One body's kinematics relative to S (S coordinates, positions from O).
+#[derive(Debug, Clone, Copy)]
+pub struct BodyKinematics {
+    /// Rotation taking body axes into S axes.
+    pub rot: Matrix3<f64>,
+    /// Centre of mass, m.
+    pub com: Vector3<f64>,
+    /// Its velocity relative to S, m/s.
+    pub com_vel: Vector3<f64>,
+    /// Its acceleration relative to S, m/s².
+    pub com_acc: Vector3<f64>,
+    /// Angular velocity relative to S, rad/s.
+    pub nu: Vector3<f64>,
+    /// Time derivative of `nu` (of its S coordinates), rad/s².
+    pub nu_dot: Vector3<f64>,
+    /// Inertia about the centre of mass in S axes, kg m².
+    pub inertia: Matrix3<f64>,
+}
+
+/// Everything that depends on the shape motion alone (not on the attitude).
+#[derive(Debug, Clone, Copy)]
+pub struct ShapeFrame {
+    pub motion: ShapeMotion,
+    pub bodies: [BodyKinematics; 4],
+    /// Leg pivots P_F, P_B (S, from O), m.
+    pub pivots: [Vector3<f64>; 2],
+    /// Centre of mass of the robot (S, from O), its velocity and acceleration relative to S.
+    pub com: Vector3<f64>,
+    pub com_vel: Vector3<f64>,
+    pub com_acc: Vector3<f64>,
+    /// Locked inertia about the centre of mass, S axes, kg m².
+    pub inertia_locked: Matrix3<f64>,
+    pub inertia_locked_inv: Matrix3<f64>,
+    /// Shape momentum about the centre of mass, S coordinates, kg m²/s.
+    pub shape_momentum: Vector3<f64>,
+}
+
+/// Servo torques and the base motion they go with.
+#[derive(Debug, Clone, Copy)]
+pub struct InverseDynamics {
+    /// Generalized force of each joint, N m (order q2, q3, q5, q7, q9).
+    pub torque: [f64; 5],
+    /// Servo power τ_j q̇_j, W.
+    pub power: [f64; 5],
+    /// Angular acceleration of S, S coordinates, rad/s².
+    pub base_ang_acc: Vector3<f64>,
+}
+
+#[inline]
+fn rot_x(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
+}
+
+#[inline]
+fn rot_y(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+}
+
+/// A vector fixed in a body with angular velocity ν (relative to S): its
+/// velocity and acceleration relative to S.
+#[inline]
+fn fixed_vector_motion(
+    p: &Vector3<f64>,
+    nu: &Vector3<f64>,
+    nu_dot: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let v = nu.cross(p);
+    (v, nu_dot.cross(p) + nu.cross(&v))
+}
+
+/// One half of the robot (torso + legs) relative to S.
+struct HalfKinematics {
+    torso: BodyKinematics,
+    legs: BodyKinematics,
+    pivot: Vector3<f64>,
+}
+
+/// Kinematics of one half. `yoke` is the yoke's rotation in S, `nu_yoke` and
+/// `nu_dot_yoke` its angular velocity and its derivative; `twist_sign` is +1 for
+/// the front (q5 about +x_F) and −1 for the back (q9 about −x_B).
+#[allow(clippy::too_many_arguments)]
+fn half(
+    mp: &MassProperties,
+    yoke: Matrix3<f64>,
+    nu_yoke: Vector3<f64>,
+    nu_dot_yoke: Vector3<f64>,
+    twist_sign: f64,
+    twist: (f64, f64, f64),
+    swing: (f64, f64, f64),
+    torso_index: usize,
+    leg_index: usize,
+) -> HalfKinematics {
+    let (q_t, qd_t, qdd_t) = twist;
+    let (q_s, qd_s, qdd_s) = swing;
+    let rot_t = yoke * rot_x(twist_sign * q_t);
+    let x_t = rot_t.column(0).into_owned();
+    let y_t = rot_t.column(1).into_owned();
+    let z_t = rot_t.column(2).into_owned();
+    // Torso: twist about its own axis ±x.
+    let axis_t = twist_sign * x_t;
+    let nu_t = nu_yoke + qd_t * axis_t;
+    let nu_dot_t = nu_dot_yoke + qdd_t * axis_t + qd_t * nu_yoke.cross(&axis_t);
+    let com_t = 0.5 * mp.torso_length * x_t;
+    let (vel_t, acc_t) = fixed_vector_motion(&com_t, &nu_t, &nu_dot_t);
+    // Legs: swing −q about the torso's y through the pivot, so d = −z_L.
+    let rot_l = rot_t * rot_y(-q_s);
+    let axis_l = -y_t;
+    let nu_l = nu_t + qd_s * axis_l;
+    let nu_dot_l = nu_dot_t + qdd_s * axis_l + qd_s * nu_t.cross(&axis_l);
+    let pivot = (mp.torso_length - mp.leg_radius) * x_t - (mp.torso_radius + mp.leg_radius) * z_t;
+    let (vel_p, acc_p) = fixed_vector_motion(&pivot, &nu_t, &nu_dot_t);
+    let lever = -0.5 * mp.leg_length * rot_l.column(2).into_owned();
+    let (vel_lv, acc_lv) = fixed_vector_motion(&lever, &nu_l, &nu_dot_l);
+    let inertia = |rot: &Matrix3<f64>, i: usize| {
+        rot * Matrix3::from_diagonal(&mp.inertia_body[i]) * rot.transpose()
+    };
+    HalfKinematics {
+        torso: BodyKinematics {
+            rot: rot_t,
+            com: com_t,
+            com_vel: vel_t,
+            com_acc: acc_t,
+            nu: nu_t,
+            nu_dot: nu_dot_t,
+            inertia: inertia(&rot_t, torso_index),
+        },
+        legs: BodyKinematics {
+            rot: rot_l,
+            com: pivot + lever,
+            com_vel: vel_p + vel_lv,
+            com_acc: acc_p + acc_lv,
+            nu: nu_l,
+            nu_dot: nu_dot_l,
+            inertia: inertia(&rot_l, leg_index),
+        },
+        pivot,
+    }
+}
+
+impl ShapeFrame {
+    /// Kinematics and momentum terms of the robot at shape motion `m`.
+    pub fn new(mp: &MassProperties, m: &ShapeMotion) -> Self {
+        let [q2, q3, q5, q7, q9] = m.q;
+        let [qd2, qd3, qd5, qd7, qd9] = m.qd;
+        let [qdd2, qdd3, qdd5, qdd7, qdd9] = m.qdd;
+        let y_s = Vector3::y();
+        // Symmetric bend: each yoke turns by q7/2.
+        let yoke_f = rot_y(0.5 * q7);
+        let yoke_b = Matrix3::new(-1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0) * yoke_f;
+        let nu_f = 0.5 * qd7 * y_s;
+        let nu_dot_f = 0.5 * qdd7 * y_s;
+        let front = half(
+            mp,
+            yoke_f,
+            nu_f,
+            nu_dot_f,
+            1.0,
+            (q5, qd5, qdd5),
+            (q2, qd2, qdd2),
+            FRONT,
+            FORE_LEGS,
+        );
+        let back = half(
+            mp,
+            yoke_b,
+            -nu_f,
+            -nu_dot_f,
+            -1.0,
+            (q9, qd9, qdd9),
+            (q3, qd3, qdd3),
+            BACK,
+            HIND_LEGS,
+        );
+        let bodies = [front.torso, back.torso, front.legs, back.legs];
+        let total = mp.total_mass;
+        let mut com = Vector3::zeros();
+        let mut com_vel = Vector3::zeros();
+        let mut com_acc = Vector3::zeros();
+        for (b, &mass) in bodies.iter().zip(&mp.mass) {
+            com += mass * b.com;
+            com_vel += mass * b.com_vel;
+            com_acc += mass * b.com_acc;
+        }
+        com /= total;
+        com_vel /= total;
+        com_acc /= total;
+        let mut inertia_locked = Matrix3::zeros();
+        let mut shape_momentum = Vector3::zeros();
+        for (b, &mass) in bodies.iter().zip(&mp.mass) {
+            let rho = b.com - com;
+            let rho_dot = b.com_vel - com_vel;
+            inertia_locked += b.inertia
+                + mass * (Matrix3::from_diagonal_element(rho.norm_squared()) - rho * rho.transpose());
+            shape_momentum += mass * rho.cross(&rho_dot) + b.inertia * b.nu;
+        }
+        let inertia_locked_inv = inertia_locked
+            .try_inverse()
+            .expect("the locked inertia of a robot with positive masses is invertible");
+        ShapeFrame {
+            motion: *m,
+            bodies,
+            pivots: [front.pivot, back.pivot],
+            com,
+            com_vel,
+            com_acc,
+            inertia_locked,
+            inertia_locked_inv,
+            shape_momentum,
+        }
+    }
+
+    /// Angular velocity of S (S coordinates) for total angular momentum `l_s`
+    /// about the centre of mass (S coordinates).
+    #[inline]
+    pub fn base_angular_velocity(&self, l_s: &Vector3<f64>) -> Vector3<f64> {
+        self.inertia_locked_inv * (l_s - self.shape_momentum)
+    }
+
+    /// Angular velocity of body `i` in the inertial frame, S coordinates.
+    #[inline]
+    pub fn body_angular_velocity(&self, i: usize, omega: &Vector3<f64>) -> Vector3<f64> {
+        omega + self.bodies[i].nu
+    }
+
+    /// Velocity of body `i`'s centre of mass relative to the robot's centre of
+    /// mass, inertial, S coordinates.
+    #[inline]
+    pub fn body_velocity(&self, i: usize, omega: &Vector3<f64>) -> Vector3<f64> {
+        let b = &self.bodies[i];
+        let rho = b.com - self.com;
+        b.com_vel - self.com_vel + omega.cross(&rho)
+    }
+
+    /// Kinetic energy in the centre-of-mass frame, J.
+    pub fn kinetic_energy(&self, mp: &MassProperties, omega: &Vector3<f64>) -> f64 {
+        (0..4)
+            .map(|i| {
+                let v = self.body_velocity(i, omega);
+                let w = self.body_angular_velocity(i, omega);
+                0.5 * (mp.mass[i] * v.norm_squared() + w.dot(&(self.bodies[i].inertia * w)))
+            })
+            .sum()
+    }
+
+    /// Total angular momentum about the centre of mass, S coordinates, summed body
+    /// by body from their velocities (a check on `I_lock ω + h`).
+    pub fn angular_momentum(&self, mp: &MassProperties, omega: &Vector3<f64>) -> Vector3<f64> {
+        (0..4)
+            .map(|i| {
+                let rho = self.bodies[i].com - self.com;
+                mp.mass[i] * rho.cross(&self.body_velocity(i, omega))
+                    + self.bodies[i].inertia * self.body_angular_velocity(i, omega)
+            })
+            .sum()
+    }
+
+    /// Servo torques by inverse dynamics, for base angular velocity `omega`.
+    pub fn inverse_dynamics(&self, mp: &MassProperties, omega: &Vector3<f64>) -> InverseDynamics {
+        // Inertial accelerations with ω̇ = 0 first; dL/dt is affine in ω̇ with
+        // slope I_lock, which fixes ω̇.
+        let mut acc0 = [Vector3::zeros(); 4];
+        let mut ang_acc0 = [Vector3::zeros(); 4];
+        let mut rho = [Vector3::zeros(); 4];
+        let mut big_omega = [Vector3::zeros(); 4];
+        let mut dl0 = Vector3::zeros();
+        for (i, b) in self.bodies.iter().enumerate() {
+            rho[i] = b.com - self.com;
+            let rho_dot = b.com_vel - self.com_vel;
+            let vel = rho_dot + omega.cross(&rho[i]);
+            acc0[i] = b.com_acc - self.com_acc + omega.cross(&rho_dot) + omega.cross(&vel);
+            big_omega[i] = omega + b.nu;
+            ang_acc0[i] = b.nu_dot + omega.cross(&b.nu);
+            dl0 += mp.mass[i] * rho[i].cross(&acc0[i])
+                + b.inertia * ang_acc0[i]
+                + big_omega[i].cross(&(b.inertia * big_omega[i]));
+        }
+        let omega_dot = -(self.inertia_locked_inv * dl0);
+        let mut force = [Vector3::zeros(); 4];
+        let mut moment = [Vector3::zeros(); 4];
+        for (i, b) in self.bodies.iter().enumerate() {
+            force[i] = mp.mass[i] * (acc0[i] + omega_dot.cross(&rho[i]));
+            moment[i] = b.inertia * (ang_acc0[i] + omega_dot)
+                + big_omega[i].cross(&(b.inertia * big_omega[i]));
+        }
+        // Moments about O needed by each half (torso + legs).
+        let about_o = |i: usize| self.bodies[i].com.cross(&force[i]) + moment[i];
+        let m_front = about_o(FRONT) + about_o(FORE_LEGS);
+        let m_back = about_o(BACK) + about_o(HIND_LEGS);
+        let about_pivot = |i: usize, p: &Vector3<f64>| (self.bodies[i].com - p).cross(&force[i]) + moment[i];
+        let rf = &self.bodies[FRONT].rot;
+        let rb = &self.bodies[BACK].rot;
+        let y_s = Vector3::y();
+        let torque = [
+            -rf.column(1).dot(&about_pivot(FORE_LEGS, &self.pivots[0])),
+            -rb.column(1).dot(&about_pivot(HIND_LEGS, &self.pivots[1])),
+            rf.column(0).dot(&m_front),
+            0.5 * y_s.dot(&(m_front - m_back)),
+            -rb.column(0).dot(&m_back),
+        ];
+        let qd = self.motion.qd;
+        InverseDynamics {
+            torque,
+            power: std::array::from_fn(|j| torque[j] * qd[j]),
+            base_ang_acc: omega_dot,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(q: [f64; 5]) -> ShapeFrame {
+        let mp = MassProperties::new(&RobotModel::paper());
+        ShapeFrame::new(
+            &mp,
+            &ShapeMotion {
+                q,
+                ..Default::default()
+            },
+        )
+    }
+
+    #[test]
+    fn geometry_matches_the_contract() {
+        let q7: f64 = 1.0;
+        let f = frame([0.3, 0.4, 0.5, q7, 0.6]);
+        let e_f = Vector3::new((q7 / 2.0).cos(), 0.0, -(q7 / 2.0).sin());
+        let e_b = Vector3::new(-(q7 / 2.0).cos(), 0.0, -(q7 / 2.0).sin());
+        assert!((f.bodies[FRONT].rot.column(0) - e_f).norm() < 1e-15);
+        assert!((f.bodies[BACK].rot.column(0) - e_b).norm() < 1e-15);
+        assert!((f.bodies[FRONT].com - 0.075 * e_f).norm() < 1e-15);
+        // Straight, untwisted, legs extended: the fore-leg pivot is at the
+        // shoulder under the belly, the legs' centre 5 cm below it.
+        let f = frame([0.0; 5]);
+        let p = f.pivots[0];
+        assert!((p - Vector3::new(0.135, 0.0, -0.055)).norm() < 1e-15);
+        assert!((f.bodies[FORE_LEGS].com - Vector3::new(0.135, 0.0, -0.105)).norm() < 1e-15);
+        // Legs retracted (90°): along the torso toward the head.
+        let f = frame([std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0, 0.0]);
+        assert!((f.bodies[FORE_LEGS].com - Vector3::new(0.185, 0.0, -0.055)).norm() < 1e-15);
+        // Positive twists roll both halves the same way about the forward axis.
+        let f = frame([0.0, 0.0, 0.3, 0.0, 0.3]);
+        let zf = f.bodies[FRONT].rot.column(2).into_owned();
+        let zb = f.bodies[BACK].rot.column(2).into_owned();
+        assert!((zf - zb).norm() < 1e-15, "{zf} vs {zb}");
+        assert!(zf.y < 0.0, "positive roll about +x tips the back toward -y");
+    }
+}

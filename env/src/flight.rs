@@ -1,0 +1,713 @@
+//! The flight: exact free-fall dynamics of the robot from release to touch-down.
+//!
+//! * The shape q(t) follows the servo model exactly ([`crate::servo`]): it is
+//!   piecewise quadratic in t, and every phase end is a step boundary.
+//! * The attitude R of the shape frame S follows ω = I_lock⁻¹(Rᵀ L − h), L the
+//!   (constant) world angular momentum about the centre of mass, integrated by
+//!   classical RK4 on the unit quaternion (renormalised after each step) with
+//!   steps of at most [`FlightConfig::max_step_s`] inside each phase.
+//! * The centre of mass is ballistic.
+//! * Servo work: the power τ_j q̇_j of each joint, from inverse dynamics, is
+//!   integrated with the same RK4 stages, signed and in absolute value (MODEL.md's
+//!   E: none recovered).
+//! * Touch-down: the first moment the lowest point of any body's cylinders reaches
+//!   z = 0, located by the Illinois method on the RK4 step to 1e-10 s.
+//!
+//! Frames: world z up, gravity (0, 0, −9.81). The attitude is the rotation taking
+//! S axes into world axes.
+
+use crate::dynamics::{MassProperties, ShapeFrame, ShapeMotion, BACK, BODY_NAMES, FRONT};
+use crate::metrics::{belly_normal, landing_ready, quat_wxyz, tilt_deg, FlipTracker};
+use crate::model::RobotModel;
+use crate::servo::{JointState, Phase};
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+
+/// Gravity, m/s² (world z up).
+pub const GRAVITY: f64 = 9.81;
+
+/// Names of the five servo joints, in the order used everywhere.
+pub const JOINT_NAMES: [&str; 5] = ["servo2", "servo3", "servo5", "servo7", "servo9"];
+
+/// The release state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Release {
+    /// Attitude of S (rotation taking S axes into world axes).
+    pub attitude: UnitQuaternion<f64>,
+    /// Shape (q2, q3, q5, q7, q9), rad.
+    pub shape_rad: [f64; 5],
+    /// Angular velocity of the robot, held rigid at release, world frame, rad/s.
+    /// Zero means zero angular momentum.
+    pub spin_rad_s: Vector3<f64>,
+    /// Height of the centre of mass above the ground, m.
+    pub com_height_m: f64,
+    /// Velocity of the centre of mass, m/s.
+    pub com_velocity_m_s: Vector3<f64>,
+}
+
+impl Release {
+    /// MODEL.md's release: at rest, belly up (S turned 180° about world x),
+    /// q = (0, 0, 0, 60°, 0), centre of mass 2 m above the ground.
+    pub fn paper() -> Self {
+        Release {
+            attitude: UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+            shape_rad: [0.0, 0.0, 0.0, 60f64.to_radians(), 0.0],
+            spin_rad_s: Vector3::zeros(),
+            com_height_m: 2.0,
+            com_velocity_m_s: Vector3::zeros(),
+        }
+    }
+}
+
+impl Default for Release {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+/// Integration settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightConfig {
+    /// Largest RK4 step inside a servo phase, s.
+    pub max_step_s: f64,
+    /// Whether there is a ground at z = 0 (false: free fall, no touch-down).
+    pub ground: bool,
+}
+
+impl Default for FlightConfig {
+    fn default() -> Self {
+        FlightConfig {
+            max_step_s: DEFAULT_MAX_STEP_S,
+            ground: true,
+        }
+    }
+}
+
+/// Default RK4 step: converges the paper schedule's flip to better than 0.001°
+/// (see the `release` benchmark and `tests/physics.rs`).
+pub const DEFAULT_MAX_STEP_S: f64 = 2.5e-3;
+
+/// Why a release or command was refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum FlightError {
+    #[error("invalid robot model: {0}")]
+    Model(#[from] crate::model::ModelError),
+    #[error("release: {0}")]
+    Release(String),
+    #[error("servo command {index} ({name}) is not finite: {value}")]
+    NonFiniteCommand {
+        index: usize,
+        name: &'static str,
+        value: f64,
+    },
+    #[error("max_step_s must be > 0 and finite, got {0}")]
+    Step(f64),
+}
+
+/// Servo work, J.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Energy {
+    /// ∫|τ_j q̇_j| dt per joint (order q2, q3, q5, q7, q9).
+    pub per_joint_j: [f64; 5],
+    /// ∫τ_j q̇_j dt per joint, signed.
+    pub signed_per_joint_j: [f64; 5],
+}
+
+impl Energy {
+    /// E: the total mechanical work of the servos, none recovered.
+    pub fn total_j(&self) -> f64 {
+        self.per_joint_j.iter().sum()
+    }
+    /// W1: twist servos 5 and 9.
+    pub fn w1_j(&self) -> f64 {
+        self.per_joint_j[2] + self.per_joint_j[4]
+    }
+    /// W2: leg servos 2 and 3.
+    pub fn w2_j(&self) -> f64 {
+        self.per_joint_j[0] + self.per_joint_j[1]
+    }
+    /// W7: waist servo 7.
+    pub fn w7_j(&self) -> f64 {
+        self.per_joint_j[3]
+    }
+    /// Signed work of all servos: equals the change of kinetic energy.
+    pub fn signed_total_j(&self) -> f64 {
+        self.signed_per_joint_j.iter().sum()
+    }
+}
+
+/// The moment of touch-down.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TouchDown {
+    /// Time since release, s.
+    pub time_s: f64,
+    /// Index into [`BODY_NAMES`] of the body whose lowest point reached the ground.
+    pub body: usize,
+}
+
+impl TouchDown {
+    pub fn body_name(&self) -> &'static str {
+        BODY_NAMES[self.body]
+    }
+}
+
+/// The figures of MODEL.md for the flight so far.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightSummary {
+    pub flip_deg: f64,
+    pub tilt_front_deg: f64,
+    pub tilt_back_deg: f64,
+    pub energy: Energy,
+    /// Largest |L| seen at the step ends, kg m²/s.
+    pub max_angular_momentum: f64,
+    pub t_end_s: f64,
+    pub joints_rad: [f64; 5],
+    pub front_quat_wxyz: [f64; 4],
+    pub touchdown: Option<TouchDown>,
+    /// Legs within 10° of extended and waist within 10° of straight.
+    pub landing_ready: bool,
+}
+
+impl FlightSummary {
+    /// Upright within `tilt_deg` (both halves) and landing-ready: MODEL.md's success.
+    pub fn success(&self, tilt_deg: f64) -> bool {
+        self.landing_ready && self.tilt_front_deg <= tilt_deg && self.tilt_back_deg <= tilt_deg
+    }
+}
+
+/// One flight in progress.
+#[derive(Debug, Clone)]
+pub struct Flight {
+    model: RobotModel,
+    mp: MassProperties,
+    ranges: [[f64; 2]; 5],
+    rate_limits: [f64; 5],
+    gears: [f64; 5],
+    accel_limit: f64,
+    cfg: FlightConfig,
+    time: f64,
+    attitude: Quaternion<f64>,
+    joints: [JointState; 5],
+    /// Commanded joint rates (joint side, clipped), rad/s.
+    command: [f64; 5],
+    /// Current shape frame (at `time`, with the current phase's accelerations).
+    shape: ShapeFrame,
+    angular_momentum: Vector3<f64>,
+    l_is_zero: bool,
+    com0: Vector3<f64>,
+    vcom0: Vector3<f64>,
+    energy: Energy,
+    flip: FlipTracker,
+    max_l: f64,
+    touchdown: Option<TouchDown>,
+    kinetic_energy0: f64,
+    /// How far into the current phase segment the committed state is, s.
+    elapsed_in_segment: f64,
+}
+
+/// Result of one RK4 step.
+struct StepResult {
+    attitude: Quaternion<f64>,
+    work_abs: [f64; 5],
+    work_signed: [f64; 5],
+}
+
+impl Flight {
+    /// Start a flight at `release`.
+    pub fn new(model: &RobotModel, release: &Release, cfg: FlightConfig) -> Result<Self, FlightError> {
+        model.validate()?;
+        if !(cfg.max_step_s > 0.0 && cfg.max_step_s.is_finite()) {
+            return Err(FlightError::Step(cfg.max_step_s));
+        }
+        let ranges = model.joint_ranges();
+        for (j, &q) in release.shape_rad.iter().enumerate() {
+            let [lo, hi] = ranges[j];
+            if !q.is_finite() || q < lo || q > hi {
+                return Err(FlightError::Release(format!(
+                    "joint {} = {q} rad is outside [{lo}, {hi}]",
+                    JOINT_NAMES[j]
+                )));
+            }
+        }
+        let finite3 = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
+        if !finite3(&release.spin_rad_s) || !finite3(&release.com_velocity_m_s) {
+            return Err(FlightError::Release("spin and velocity must be finite".into()));
+        }
+        if !release.com_height_m.is_finite() {
+            return Err(FlightError::Release("com_height_m must be finite".into()));
+        }
+        let mp = MassProperties::new(model);
+        let motion = ShapeMotion {
+            q: release.shape_rad,
+            ..Default::default()
+        };
+        let shape = ShapeFrame::new(&mp, &motion);
+        let rot = release.attitude.to_rotation_matrix().into_inner();
+        // L = R I_lock Rᵀ ω_world for a rigid spin at release.
+        let angular_momentum = rot * shape.inertia_locked * rot.transpose() * release.spin_rad_s;
+        let omega_s = shape.base_angular_velocity(&(rot.transpose() * angular_momentum));
+        let kinetic_energy0 = shape.kinetic_energy(&mp, &omega_s);
+        let front = rot * shape.bodies[FRONT].rot;
+        let flight = Flight {
+            model: *model,
+            mp,
+            ranges,
+            rate_limits: model.joint_rate_limits(),
+            gears: model.gear_ratios(),
+            accel_limit: model.servos.accel_limit_rad_s2,
+            cfg,
+            time: 0.0,
+            attitude: *release.attitude.quaternion(),
+            joints: std::array::from_fn(|j| JointState {
+                angle: release.shape_rad[j],
+                rate: 0.0,
+            }),
+            command: [0.0; 5],
+            shape,
+            angular_momentum,
+            l_is_zero: angular_momentum == Vector3::zeros(),
+            com0: Vector3::new(0.0, 0.0, release.com_height_m),
+            vcom0: release.com_velocity_m_s,
+            energy: Energy::default(),
+            flip: FlipTracker::new(&belly_normal(&front)),
+            max_l: angular_momentum.norm(),
+            touchdown: None,
+            kinetic_energy0,
+            elapsed_in_segment: 0.0,
+        };
+        if cfg.ground {
+            let (z, _) = flight.lowest_point(&flight.attitude, &flight.shape, 0.0);
+            if z <= 0.0 {
+                return Err(FlightError::Release(format!(
+                    "the robot starts {:.4} m below the ground: raise com_height_m",
+                    -z
+                )));
+            }
+        }
+        Ok(flight)
+    }
+
+    /// The robot model.
+    pub fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    /// Mass properties.
+    pub fn mass_properties(&self) -> &MassProperties {
+        &self.mp
+    }
+
+    /// Command the five servos, rad/s at the servo side (order 2, 3, 5, 7, 9).
+    /// Rates beyond a servo's limit are clipped; returns which ones were.
+    /// A non-finite command is refused and the flight is left untouched.
+    pub fn set_servo_rates(&mut self, servo_rates: &[f64; 5]) -> Result<[bool; 5], FlightError> {
+        for (j, &v) in servo_rates.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(FlightError::NonFiniteCommand {
+                    index: j,
+                    name: JOINT_NAMES[j],
+                    value: v,
+                });
+            }
+        }
+        let mut clipped = [false; 5];
+        for j in 0..5 {
+            let joint = servo_rates[j] / self.gears[j];
+            let lim = self.rate_limits[j];
+            clipped[j] = joint.abs() > lim;
+            self.command[j] = joint.clamp(-lim, lim);
+        }
+        Ok(clipped)
+    }
+
+    /// The commanded joint rates (joint side), rad/s.
+    pub fn joint_commands(&self) -> [f64; 5] {
+        self.command
+    }
+
+    /// Advance by `duration` s under the current command, or until touch-down.
+    /// Returns true if the robot has touched down.
+    pub fn advance(&mut self, duration: f64) -> bool {
+        let t_end = self.time + duration;
+        let mut guard = 0usize;
+        while self.touchdown.is_none() && t_end - self.time > 1e-13 {
+            guard += 1;
+            assert!(guard < 1_000_000, "servo phases do not advance");
+            let phases: [Phase; 5] = std::array::from_fn(|j| {
+                self.joints[j].phase(self.command[j], self.ranges[j], self.accel_limit)
+            });
+            let remaining = t_end - self.time;
+            let seg = phases
+                .iter()
+                .map(|p| p.duration)
+                .fold(remaining, f64::min);
+            let accel: [f64; 5] = std::array::from_fn(|j| phases[j].accel);
+            let start = self.joints;
+            // The phase's accelerations hold from here on.
+            self.shape = self.shape_at(&start, &accel, 0.0);
+            if seg > 0.0 {
+                self.integrate_segment(&start, &accel, seg);
+            }
+            if self.touchdown.is_some() {
+                let tau = self.elapsed_in_segment;
+                self.joints = std::array::from_fn(|j| start[j].after(accel[j], tau));
+                return true;
+            }
+            self.joints = std::array::from_fn(|j| {
+                if phases[j].duration <= seg * (1.0 + 1e-12) + 1e-15 {
+                    start[j].finish(&phases[j], self.command[j], self.ranges[j])
+                } else {
+                    start[j].after(accel[j], seg)
+                }
+            });
+            self.shape = self.shape_at(&self.joints, &accel, 0.0);
+        }
+        self.touchdown.is_some()
+    }
+
+    /// The shape frame `tau` s into a phase that started at `start` with `accel`.
+    fn shape_at(&self, start: &[JointState; 5], accel: &[f64; 5], tau: f64) -> ShapeFrame {
+        let mut m = ShapeMotion::default();
+        for j in 0..5 {
+            let s = start[j].after(accel[j], tau);
+            m.q[j] = s.angle;
+            m.qd[j] = s.rate;
+            m.qdd[j] = accel[j];
+        }
+        ShapeFrame::new(&self.mp, &m)
+    }
+
+    /// Integrate one phase segment of length `seg` in equal RK4 steps.
+    fn integrate_segment(&mut self, start: &[JointState; 5], accel: &[f64; 5], seg: f64) {
+        let n = ((seg / self.cfg.max_step_s) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
+        let h = seg / n as f64;
+        let t_seg = self.time;
+        self.elapsed_in_segment = 0.0;
+        let mut shape0 = self.shape;
+        for k in 0..n {
+            let tau0 = k as f64 * h;
+            let mid = self.shape_at(start, accel, tau0 + 0.5 * h);
+            let end = self.shape_at(start, accel, tau0 + h);
+            let step = self.rk4(&self.attitude, &shape0, &mid, &end, h);
+            if self.cfg.ground {
+                let t1 = t_seg + tau0 + h;
+                let (z, _) = self.lowest_point(&step.attitude, &end, t1);
+                if z <= 0.0 {
+                    self.locate_touchdown(start, accel, &shape0, t_seg, tau0, h);
+                    return;
+                }
+            }
+            self.commit(step, end, t_seg + tau0 + h);
+            self.elapsed_in_segment = tau0 + h;
+            shape0 = end;
+        }
+    }
+
+    fn commit(&mut self, step: StepResult, shape: ShapeFrame, time: f64) {
+        self.attitude = step.attitude;
+        for j in 0..5 {
+            self.energy.per_joint_j[j] += step.work_abs[j];
+            self.energy.signed_per_joint_j[j] += step.work_signed[j];
+        }
+        self.shape = shape;
+        self.time = time;
+        let rot = UnitQuaternion::new_unchecked(self.attitude).to_rotation_matrix().into_inner();
+        self.flip.sample(&belly_normal(&(rot * self.shape.bodies[FRONT].rot)));
+        let omega = self.omega(&self.attitude, &self.shape);
+        let l = self.shape.angular_momentum(&self.mp, &omega);
+        self.max_l = self.max_l.max(l.norm());
+    }
+
+    /// Find the touch-down inside the step [tau0, tau0 + h] of the segment that
+    /// started at `t_seg`, and stop the flight there.
+    fn locate_touchdown(
+        &mut self,
+        start: &[JointState; 5],
+        accel: &[f64; 5],
+        shape0: &ShapeFrame,
+        t_seg: f64,
+        tau0: f64,
+        h: f64,
+    ) {
+        let eval = |me: &Self, dt: f64| {
+            let mid = me.shape_at(start, accel, tau0 + 0.5 * dt);
+            let end = me.shape_at(start, accel, tau0 + dt);
+            let step = me.rk4(&me.attitude, shape0, &mid, &end, dt);
+            let (z, body) = me.lowest_point(&step.attitude, &end, t_seg + tau0 + dt);
+            (z, body, step, end)
+        };
+        let (mut a, mut fa) = (0.0, self.lowest_point(&self.attitude, shape0, t_seg + tau0).0);
+        let (mut b, mut fb) = (h, eval(self, h).0);
+        let mut side = 0i32;
+        for _ in 0..200 {
+            if b - a <= 1e-10 {
+                break;
+            }
+            let c = (a * fb - b * fa) / (fb - fa);
+            let c = if c > a && c < b { c } else { 0.5 * (a + b) };
+            let fc = eval(self, c).0;
+            if fc > 0.0 {
+                a = c;
+                fa = fc;
+                if side == 1 {
+                    fb *= 0.5;
+                }
+                side = 1;
+            } else {
+                b = c;
+                fb = fc;
+                if side == -1 {
+                    fa *= 0.5;
+                }
+                side = -1;
+            }
+            if fc.abs() < 1e-13 {
+                break;
+            }
+        }
+        let (_, body, step, end) = eval(self, b);
+        let time = t_seg + tau0 + b;
+        self.commit(step, end, time);
+        self.elapsed_in_segment = tau0 + b;
+        self.touchdown = Some(TouchDown { time_s: time, body });
+    }
+
+    /// Angular velocity of S at an attitude (any nonzero quaternion) and shape.
+    #[inline]
+    fn omega(&self, attitude: &Quaternion<f64>, shape: &ShapeFrame) -> Vector3<f64> {
+        if self.l_is_zero {
+            shape.base_angular_velocity(&Vector3::zeros())
+        } else {
+            let u = UnitQuaternion::new_normalize(*attitude);
+            shape.base_angular_velocity(&u.inverse_transform_vector(&self.angular_momentum))
+        }
+    }
+
+    /// One classical RK4 step of the attitude and the servo work over `h`.
+    fn rk4(
+        &self,
+        q0: &Quaternion<f64>,
+        s0: &ShapeFrame,
+        s_mid: &ShapeFrame,
+        s1: &ShapeFrame,
+        h: f64,
+    ) -> StepResult {
+        let deriv = |q: &Quaternion<f64>, w: &Vector3<f64>| q * Quaternion::from_imag(*w) * 0.5;
+        let w1 = self.omega(q0, s0);
+        let k1 = deriv(q0, &w1);
+        let q2 = q0 + k1 * (0.5 * h);
+        let w2 = self.omega(&q2, s_mid);
+        let k2 = deriv(&q2, &w2);
+        let q3 = q0 + k2 * (0.5 * h);
+        let w3 = self.omega(&q3, s_mid);
+        let k3 = deriv(&q3, &w3);
+        let q4 = q0 + k3 * h;
+        let w4 = self.omega(&q4, s1);
+        let k4 = deriv(&q4, &w4);
+        let q = (q0 + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)).normalize();
+        let p1 = s0.inverse_dynamics(&self.mp, &w1).power;
+        let p2 = s_mid.inverse_dynamics(&self.mp, &w2).power;
+        let p3 = if self.l_is_zero {
+            p2
+        } else {
+            s_mid.inverse_dynamics(&self.mp, &w3).power
+        };
+        let p4 = s1.inverse_dynamics(&self.mp, &w4).power;
+        let mut work_abs = [0.0; 5];
+        let mut work_signed = [0.0; 5];
+        for j in 0..5 {
+            work_signed[j] = h / 6.0 * (p1[j] + 2.0 * p2[j] + 2.0 * p3[j] + p4[j]);
+            work_abs[j] = h / 6.0 * (p1[j].abs() + 2.0 * p2[j].abs() + 2.0 * p3[j].abs() + p4[j].abs());
+        }
+        StepResult {
+            attitude: q,
+            work_abs,
+            work_signed,
+        }
+    }
+
+    /// World position of the centre of mass at time t, m.
+    pub fn com_position_at(&self, t: f64) -> Vector3<f64> {
+        self.com0 + self.vcom0 * t - Vector3::new(0.0, 0.0, 0.5 * GRAVITY * t * t)
+    }
+
+    /// Lowest z over every body's cylinders, and which body has it.
+    fn lowest_point(&self, attitude: &Quaternion<f64>, shape: &ShapeFrame, t: f64) -> (f64, usize) {
+        let rot = UnitQuaternion::new_normalize(*attitude).to_rotation_matrix().into_inner();
+        let com_z = self.com_position_at(t).z;
+        let mp = &self.mp;
+        let cyl_low = |centre_s: &Vector3<f64>, axis_world: &Vector3<f64>, half_len: f64, radius: f64| {
+            let z = com_z + (rot.row(2) * (centre_s - shape.com))[0];
+            let az = axis_world.z.clamp(-1.0, 1.0);
+            z - half_len * az.abs() - radius * (1.0 - az * az).max(0.0).sqrt()
+        };
+        let mut best = (f64::INFINITY, 0usize);
+        for (i, b) in shape.bodies.iter().enumerate() {
+            let low = if i == FRONT || i == BACK {
+                let axis = rot * b.rot.column(0);
+                cyl_low(&b.com, &axis, 0.5 * mp.torso_length, mp.torso_radius)
+            } else {
+                let axis = rot * b.rot.column(2);
+                let side = (mp.torso_radius - mp.leg_radius) * b.rot.column(1).into_owned();
+                let l = 0.5 * mp.leg_length;
+                cyl_low(&(b.com + side), &axis, l, mp.leg_radius).min(cyl_low(
+                    &(b.com - side),
+                    &axis,
+                    l,
+                    mp.leg_radius,
+                ))
+            };
+            if low < best.0 {
+                best = (low, i);
+            }
+        }
+        best
+    }
+
+    // ----- observation of the state -----
+
+    /// Time since release, s.
+    pub fn time_s(&self) -> f64 {
+        self.time
+    }
+
+    /// Joint angles (q2, q3, q5, q7, q9), rad.
+    pub fn joint_angles(&self) -> [f64; 5] {
+        std::array::from_fn(|j| self.joints[j].angle)
+    }
+
+    /// Joint rates, joint side, rad/s.
+    pub fn joint_rates(&self) -> [f64; 5] {
+        std::array::from_fn(|j| self.joints[j].rate)
+    }
+
+    /// Attitude of S: rotation taking S axes into world axes.
+    pub fn attitude(&self) -> UnitQuaternion<f64> {
+        UnitQuaternion::new_unchecked(self.attitude)
+    }
+
+    /// Rotation taking body `i`'s axes (see [`BODY_NAMES`]) into world axes.
+    pub fn body_rotation(&self, i: usize) -> Matrix3<f64> {
+        self.attitude().to_rotation_matrix().into_inner() * self.shape.bodies[i].rot
+    }
+
+    /// World position of body `i`'s centre of mass, m.
+    pub fn body_position(&self, i: usize) -> Vector3<f64> {
+        let rot = self.attitude().to_rotation_matrix().into_inner();
+        self.com_position_at(self.time) + rot * (self.shape.bodies[i].com - self.shape.com)
+    }
+
+    /// World position of the waist point O, m.
+    pub fn waist_position(&self) -> Vector3<f64> {
+        let rot = self.attitude().to_rotation_matrix().into_inner();
+        self.com_position_at(self.time) - rot * self.shape.com
+    }
+
+    /// Angular velocity of S, world frame, rad/s.
+    pub fn base_angular_velocity_world(&self) -> Vector3<f64> {
+        self.attitude() * self.omega(&self.attitude, &self.shape)
+    }
+
+    /// Angular velocity of body `i`, world frame, rad/s.
+    pub fn body_angular_velocity_world(&self, i: usize) -> Vector3<f64> {
+        let w = self.omega(&self.attitude, &self.shape);
+        self.attitude() * self.shape.body_angular_velocity(i, &w)
+    }
+
+    /// Velocity of body `i`'s centre of mass, world frame, m/s.
+    pub fn body_velocity_world(&self, i: usize) -> Vector3<f64> {
+        let w = self.omega(&self.attitude, &self.shape);
+        let vcom = self.vcom0 - Vector3::new(0.0, 0.0, GRAVITY * self.time);
+        vcom + self.attitude() * self.shape.body_velocity(i, &w)
+    }
+
+    /// What a gyroscope on the front half reads: its angular velocity in its own axes, rad/s.
+    pub fn front_gyro(&self) -> Vector3<f64> {
+        let w = self.omega(&self.attitude, &self.shape);
+        self.shape.bodies[FRONT].rot.transpose() * self.shape.body_angular_velocity(FRONT, &w)
+    }
+
+    /// The gravity direction (unit) in the front half's axes: an attitude estimate.
+    pub fn front_gravity_direction(&self) -> Vector3<f64> {
+        self.body_rotation(FRONT).transpose() * Vector3::new(0.0, 0.0, -1.0)
+    }
+
+    /// Total angular momentum about the centre of mass, world, kg m²/s, from
+    /// the bodies' velocities.
+    pub fn angular_momentum_world(&self) -> Vector3<f64> {
+        let w = self.omega(&self.attitude, &self.shape);
+        self.attitude() * self.shape.angular_momentum(&self.mp, &w)
+    }
+
+    /// The conserved angular momentum the flight was released with, world.
+    pub fn initial_angular_momentum(&self) -> Vector3<f64> {
+        self.angular_momentum
+    }
+
+    /// Kinetic energy in the centre-of-mass frame, J.
+    pub fn kinetic_energy(&self) -> f64 {
+        let w = self.omega(&self.attitude, &self.shape);
+        self.shape.kinetic_energy(&self.mp, &w)
+    }
+
+    /// Kinetic energy in the centre-of-mass frame at release, J.
+    pub fn initial_kinetic_energy(&self) -> f64 {
+        self.kinetic_energy0
+    }
+
+    /// Servo torques now (order q2, q3, q5, q7, q9), N m.
+    pub fn servo_torques(&self) -> [f64; 5] {
+        let w = self.omega(&self.attitude, &self.shape);
+        self.shape.inverse_dynamics(&self.mp, &w).torque
+    }
+
+    /// Height of the lowest point of the robot above the ground, m.
+    pub fn clearance_m(&self) -> f64 {
+        self.lowest_point(&self.attitude, &self.shape, self.time).0
+    }
+
+    /// The touch-down, once it has happened.
+    pub fn touchdown(&self) -> Option<TouchDown> {
+        self.touchdown
+    }
+
+    /// Servo work so far.
+    pub fn energy(&self) -> Energy {
+        self.energy
+    }
+
+    /// Flip angle so far, degrees (MODEL.md).
+    pub fn flip_deg(&self) -> f64 {
+        self.flip.flip_deg()
+    }
+
+    /// Signed flip φ(t) − φ(0), rad.
+    pub fn signed_flip_rad(&self) -> f64 {
+        self.flip.signed_flip_rad()
+    }
+
+    /// Landing tilt of the front (F) and back (B) halves now, degrees.
+    pub fn tilts_deg(&self) -> [f64; 2] {
+        [
+            tilt_deg(&belly_normal(&self.body_rotation(FRONT))),
+            tilt_deg(&belly_normal(&self.body_rotation(BACK))),
+        ]
+    }
+
+    /// The figures of MODEL.md now.
+    pub fn summary(&self) -> FlightSummary {
+        let [tf, tb] = self.tilts_deg();
+        let joints = self.joint_angles();
+        FlightSummary {
+            flip_deg: self.flip_deg(),
+            tilt_front_deg: tf,
+            tilt_back_deg: tb,
+            energy: self.energy,
+            max_angular_momentum: self.max_l,
+            t_end_s: self.time,
+            joints_rad: joints,
+            front_quat_wxyz: quat_wxyz(&self.body_rotation(FRONT)),
+            touchdown: self.touchdown,
+            landing_ready: landing_ready(&joints),
+        }
+    }
+}

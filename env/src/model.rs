@@ -1,0 +1,302 @@
+//! The robot as data: masses, dimensions, servo limits and joint limits.
+//!
+//! [`RobotModel::paper`] is the reference robot of `shared/MODEL.md` (the paper's
+//! Section II numbers). A model can be saved to and loaded from TOML; every load
+//! goes through [`RobotModel::validate`], which refuses a bad model with an error
+//! that names the field and the bound before anything runs.
+//!
+//! Units are SI throughout: kg, m, s, rad.
+
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{FRAC_PI_2, PI};
+use std::path::Path;
+
+/// Why a model was refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ModelError {
+    /// A quantity that must be strictly positive (and finite) is not.
+    #[error("{field} must be > 0 and finite, got {value}")]
+    NotPositive { field: &'static str, value: f64 },
+    /// A joint range whose lower bound is above its upper bound.
+    #[error("{field}: lower limit {lower} is above upper limit {upper}")]
+    LimitOrder {
+        field: &'static str,
+        lower: f64,
+        upper: f64,
+    },
+    /// A value outside the range the model's geometry allows.
+    #[error("{field} = {value} is outside [{min}, {max}]")]
+    OutOfRange {
+        field: &'static str,
+        value: f64,
+        min: f64,
+        max: f64,
+    },
+    /// The TOML text could not be parsed (unknown keys are refused here, by name).
+    #[error("robot model TOML: {0}")]
+    Toml(String),
+    /// The file could not be read or written.
+    #[error("robot model file {path}: {message}")]
+    Io { path: String, message: String },
+}
+
+/// A solid cylinder: the torso halves and the legs are made of these.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Cylinder {
+    /// Mass in kg (for the legs: both legs of the pair together).
+    pub mass_kg: f64,
+    /// Radius in m.
+    pub radius_m: f64,
+    /// Length in m.
+    pub length_m: f64,
+}
+
+/// The servo model of MODEL.md: rate commands followed with a bounded acceleration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Servos {
+    /// Acceleration limit of every joint, joint side, rad/s².
+    pub accel_limit_rad_s2: f64,
+    /// Rate limit of each servo at the servo side, rad/s, in the order
+    /// servo 2, 3, 5, 7, 9.
+    pub rate_limit_rad_s: [f64; 5],
+    /// Leg gear: joint rate = servo rate / `leg_gear_ratio` (servos 2 and 3).
+    pub leg_gear_ratio: f64,
+}
+
+/// Joint ranges in rad. The twists (servos 5 and 9) are continuous.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointLimits {
+    /// Leg swing q2, q3: [lower, upper], rad. 0 = extended out of the belly.
+    pub leg_swing_rad: [f64; 2],
+    /// Waist bend q7: [lower, upper], rad. 0 = straight.
+    pub waist_bend_rad: [f64; 2],
+}
+
+/// The robot: two torso halves, two leg pairs, five servos.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotModel {
+    /// Each torso half (F and B are identical).
+    pub torso: Cylinder,
+    /// Each leg pair (Lf and Lb): two legs moving as one; `mass_kg` is the pair's.
+    pub legs: Cylinder,
+    pub servos: Servos,
+    pub limits: JointLimits,
+}
+
+impl Default for RobotModel {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+impl RobotModel {
+    /// The reference robot of MODEL.md (the paper's M, m, R, r, H, h).
+    pub fn paper() -> Self {
+        RobotModel {
+            torso: Cylinder {
+                mass_kg: 2.0,
+                radius_m: 0.040,
+                length_m: 0.150,
+            },
+            legs: Cylinder {
+                mass_kg: 0.5,
+                radius_m: 0.015,
+                length_m: 0.100,
+            },
+            servos: Servos {
+                accel_limit_rad_s2: 1000.0,
+                rate_limit_rad_s: [15.0; 5],
+                leg_gear_ratio: 0.607,
+            },
+            limits: JointLimits {
+                leg_swing_rad: [0.0, FRAC_PI_2],
+                waist_bend_rad: [0.0, PI],
+            },
+        }
+    }
+
+    /// Total mass, kg.
+    pub fn total_mass_kg(&self) -> f64 {
+        2.0 * (self.torso.mass_kg + self.legs.mass_kg)
+    }
+
+    /// Gear ratio of each servo (servo rate / joint rate), order 2, 3, 5, 7, 9.
+    pub fn gear_ratios(&self) -> [f64; 5] {
+        let g = self.servos.leg_gear_ratio;
+        [g, g, 1.0, 1.0, 1.0]
+    }
+
+    /// Rate limit of each joint at the joint side, rad/s, order 2, 3, 5, 7, 9.
+    pub fn joint_rate_limits(&self) -> [f64; 5] {
+        let g = self.gear_ratios();
+        std::array::from_fn(|j| self.servos.rate_limit_rad_s[j] / g[j])
+    }
+
+    /// Joint ranges [lower, upper] in rad, order q2, q3, q5, q7, q9 (twists unbounded).
+    pub fn joint_ranges(&self) -> [[f64; 2]; 5] {
+        let free = [f64::NEG_INFINITY, f64::INFINITY];
+        let l = self.limits.leg_swing_rad;
+        [l, l, free, self.limits.waist_bend_rad, free]
+    }
+
+    /// Refuse a model that cannot be simulated, naming the field and the bound.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        fn positive(field: &'static str, value: f64) -> Result<(), ModelError> {
+            if value > 0.0 && value.is_finite() {
+                Ok(())
+            } else {
+                Err(ModelError::NotPositive { field, value })
+            }
+        }
+        positive("torso.mass_kg", self.torso.mass_kg)?;
+        positive("torso.radius_m", self.torso.radius_m)?;
+        positive("torso.length_m", self.torso.length_m)?;
+        positive("legs.mass_kg", self.legs.mass_kg)?;
+        positive("legs.radius_m", self.legs.radius_m)?;
+        positive("legs.length_m", self.legs.length_m)?;
+        positive("servos.accel_limit_rad_s2", self.servos.accel_limit_rad_s2)?;
+        positive("servos.leg_gear_ratio", self.servos.leg_gear_ratio)?;
+        const RATE_FIELDS: [&str; 5] = [
+            "servos.rate_limit_rad_s[0] (servo 2)",
+            "servos.rate_limit_rad_s[1] (servo 3)",
+            "servos.rate_limit_rad_s[2] (servo 5)",
+            "servos.rate_limit_rad_s[3] (servo 7)",
+            "servos.rate_limit_rad_s[4] (servo 9)",
+        ];
+        for (field, &v) in RATE_FIELDS.iter().zip(&self.servos.rate_limit_rad_s) {
+            positive(field, v)?;
+        }
+        // Legs sit inside the torso's outline: R - r is the legs' lateral offset
+        // and H - r the pivot's distance from the waist.
+        if self.legs.radius_m >= self.torso.radius_m {
+            return Err(ModelError::OutOfRange {
+                field: "legs.radius_m",
+                value: self.legs.radius_m,
+                min: 0.0,
+                max: self.torso.radius_m,
+            });
+        }
+        if self.legs.radius_m >= self.torso.length_m {
+            return Err(ModelError::OutOfRange {
+                field: "legs.radius_m",
+                value: self.legs.radius_m,
+                min: 0.0,
+                max: self.torso.length_m,
+            });
+        }
+        let ranges = [
+            ("limits.leg_swing_rad", self.limits.leg_swing_rad, FRAC_PI_2),
+            ("limits.waist_bend_rad", self.limits.waist_bend_rad, PI),
+        ];
+        for (field, [lo, hi], max) in ranges {
+            for v in [lo, hi] {
+                if !(0.0..=max).contains(&v) {
+                    return Err(ModelError::OutOfRange {
+                        field,
+                        value: v,
+                        min: 0.0,
+                        max,
+                    });
+                }
+            }
+            if lo > hi {
+                return Err(ModelError::LimitOrder {
+                    field,
+                    lower: lo,
+                    upper: hi,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Parse and validate a model from TOML text. Unknown keys are refused.
+    pub fn from_toml_str(text: &str) -> Result<Self, ModelError> {
+        let model: RobotModel = toml::from_str(text).map_err(|e| ModelError::Toml(e.to_string()))?;
+        model.validate()?;
+        Ok(model)
+    }
+
+    /// The model as TOML text.
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string_pretty(self).expect("a RobotModel always serialises")
+    }
+
+    /// Load and validate a model from a TOML file.
+    pub fn load(path: &Path) -> Result<Self, ModelError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ModelError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Self::from_toml_str(&text)
+    }
+
+    /// Save the model as TOML.
+    pub fn save(&self, path: &Path) -> Result<(), ModelError> {
+        std::fs::write(path, self.to_toml_string()).map_err(|e| ModelError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_model_is_valid_and_round_trips_through_toml() {
+        let m = RobotModel::paper();
+        m.validate().unwrap();
+        let back = RobotModel::from_toml_str(&m.to_toml_string()).unwrap();
+        assert_eq!(m, back);
+    }
+
+    #[test]
+    fn bad_models_are_refused_by_field() {
+        let mut m = RobotModel::paper();
+        m.torso.mass_kg = 0.0;
+        assert_eq!(
+            m.validate(),
+            Err(ModelError::NotPositive {
+                field: "torso.mass_kg",
+                value: 0.0
+            })
+        );
+        let mut m = RobotModel::paper();
+        m.legs.radius_m = -0.01;
+        assert!(matches!(
+            m.validate(),
+            Err(ModelError::NotPositive {
+                field: "legs.radius_m",
+                ..
+            })
+        ));
+        let mut m = RobotModel::paper();
+        m.limits.waist_bend_rad = [1.0, 0.5];
+        assert!(matches!(
+            m.validate(),
+            Err(ModelError::LimitOrder {
+                field: "limits.waist_bend_rad",
+                ..
+            })
+        ));
+        let mut m = RobotModel::paper();
+        m.servos.rate_limit_rad_s[3] = f64::NAN;
+        let err = m.validate().unwrap_err().to_string();
+        assert!(err.contains("servo 7"), "{err}");
+    }
+
+    #[test]
+    fn unknown_keys_are_refused_by_name() {
+        let text = RobotModel::paper()
+            .to_toml_string()
+            .replace("mass_kg = 2.0", "mass_kg = 2.0\ncolour = 3");
+        let err = RobotModel::from_toml_str(&text).unwrap_err().to_string();
+        assert!(err.contains("colour"), "{err}");
+    }
+}

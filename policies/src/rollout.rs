@@ -1,0 +1,47 @@
+//! Flying an open-loop servo table exactly: a step boundary at every row.
+
+use crate::table::ServoTable;
+use cat_env::{Flight, FlightConfig, FlightError, FlightSummary, Release, RobotModel};
+
+/// How a release ends.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Ending {
+    /// The 2 m drop: fly until touch-down (or `max_time_s` if it never lands).
+    TouchDown { max_time_s: f64 },
+    /// No ground: fly to this time.
+    FreeFall { time_s: f64 },
+}
+
+impl Ending {
+    /// MODEL.md's 2 m drop, with a 3 s cap on the flight.
+    pub const DROP: Ending = Ending::TouchDown { max_time_s: 3.0 };
+}
+
+/// Drive `flight` with `table` until `t_end` or touch-down.
+pub fn drive_table(flight: &mut Flight, table: &ServoTable, t_end: f64) -> Result<(), FlightError> {
+    while flight.touchdown().is_none() && t_end - flight.time_s() > 1e-13 {
+        let t = flight.time_s();
+        flight.set_servo_rates(&table.command_at(t))?;
+        let k = table.times_s.partition_point(|&s| s <= t + 1e-12);
+        let next = table.times_s.get(k).copied().unwrap_or(f64::INFINITY).min(t_end);
+        flight.advance(next - t);
+    }
+    Ok(())
+}
+
+/// One release flown with an open-loop table; the figures of MODEL.md.
+pub fn fly_table(
+    model: &RobotModel,
+    release: &Release,
+    table: &ServoTable,
+    ending: Ending,
+    max_step_s: f64,
+) -> Result<(FlightSummary, Flight), FlightError> {
+    let (ground, t_end) = match ending {
+        Ending::TouchDown { max_time_s } => (true, max_time_s),
+        Ending::FreeFall { time_s } => (false, time_s),
+    };
+    let mut flight = Flight::new(model, release, FlightConfig { max_step_s, ground })?;
+    drive_table(&mut flight, table, t_end)?;
+    Ok((flight.summary(), flight))
+}

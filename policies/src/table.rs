@@ -1,0 +1,250 @@
+//! Open-loop servo tables: the format both `policies eval --policy table:FILE.csv`
+//! reads and the firmware export writes.
+//!
+//! CSV: first line exactly `t_s,servo2,servo3,servo5,servo7,servo9`; each row gives
+//! the commanded servo rates in rad/s at the servo side (the legs' joints turn at
+//! servo rate / 0.607), held from that row's `t_s` until the next row's; the last
+//! row holds to the end. Before the first row the servos are commanded to rest.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The header line of a servo table CSV.
+pub const TABLE_HEADER: &str = "t_s,servo2,servo3,servo5,servo7,servo9";
+
+/// Why a table was refused. Line numbers count from 1 (the header).
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum TableError {
+    #[error("line 1: header must be `{TABLE_HEADER}`, got `{0}`")]
+    Header(String),
+    #[error("line {line}: expected 6 comma-separated values, got {got}")]
+    Columns { line: usize, got: usize },
+    #[error("line {line}: column {column}: `{text}` is not a number")]
+    NotNumber {
+        line: usize,
+        column: &'static str,
+        text: String,
+    },
+    #[error("line {line}: column {column}: {value} is not finite")]
+    NotFinite {
+        line: usize,
+        column: &'static str,
+        value: f64,
+    },
+    #[error("line {line}: t_s = {t} must be greater than the previous row's {prev}")]
+    NotIncreasing { line: usize, t: f64, prev: f64 },
+    #[error("line {line}: t_s = {t} must be >= 0")]
+    NegativeTime { line: usize, t: f64 },
+    #[error("the table has no rows")]
+    Empty,
+    #[error("{path}: {message}")]
+    Io { path: String, message: String },
+}
+
+const COLUMNS: [&str; 6] = ["t_s", "servo2", "servo3", "servo5", "servo7", "servo9"];
+
+/// A piecewise-constant schedule of servo rate commands (servo side, rad/s).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ServoTable {
+    /// Row start times, s, strictly increasing, ≥ 0.
+    pub times_s: Vec<f64>,
+    /// Servo rates held from the matching time, order servo 2, 3, 5, 7, 9.
+    pub rates: Vec<[f64; 5]>,
+}
+
+impl ServoTable {
+    /// A table from rows, checked like a CSV file (row k is "line k + 2").
+    pub fn new(times_s: Vec<f64>, rates: Vec<[f64; 5]>) -> Result<Self, TableError> {
+        assert_eq!(times_s.len(), rates.len(), "one rate row per time");
+        if times_s.is_empty() {
+            return Err(TableError::Empty);
+        }
+        for (k, (&t, r)) in times_s.iter().zip(&rates).enumerate() {
+            let line = k + 2;
+            if !t.is_finite() {
+                return Err(TableError::NotFinite {
+                    line,
+                    column: COLUMNS[0],
+                    value: t,
+                });
+            }
+            if t < 0.0 {
+                return Err(TableError::NegativeTime { line, t });
+            }
+            if k > 0 && t <= times_s[k - 1] {
+                return Err(TableError::NotIncreasing {
+                    line,
+                    t,
+                    prev: times_s[k - 1],
+                });
+            }
+            if let Some(j) = r.iter().position(|v| !v.is_finite()) {
+                return Err(TableError::NotFinite {
+                    line,
+                    column: COLUMNS[j + 1],
+                    value: r[j],
+                });
+            }
+        }
+        Ok(ServoTable { times_s, rates })
+    }
+
+    /// The command in force at time t (zeros before the first row).
+    pub fn command_at(&self, t: f64) -> [f64; 5] {
+        match self.times_s.partition_point(|&s| s <= t) {
+            0 => [0.0; 5],
+            k => self.rates[k - 1],
+        }
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.times_s.len()
+    }
+
+    /// Whether the table has no rows (never true for a checked table).
+    pub fn is_empty(&self) -> bool {
+        self.times_s.is_empty()
+    }
+
+    /// Parse the CSV format, refusing a malformed file with its line number.
+    pub fn from_csv_str(text: &str) -> Result<Self, TableError> {
+        let mut lines = text.lines();
+        let header = lines.next().unwrap_or("").trim();
+        if header != TABLE_HEADER {
+            return Err(TableError::Header(header.to_string()));
+        }
+        let mut times = Vec::new();
+        let mut rates = Vec::new();
+        for (k, raw) in lines.enumerate() {
+            let line = k + 2;
+            let raw = raw.trim();
+            if raw.is_empty() {
+                continue;
+            }
+            let fields: Vec<&str> = raw.split(',').map(str::trim).collect();
+            if fields.len() != 6 {
+                return Err(TableError::Columns {
+                    line,
+                    got: fields.len(),
+                });
+            }
+            let mut vals = [0.0; 6];
+            for (c, f) in fields.iter().enumerate() {
+                let v: f64 = f.parse().map_err(|_| TableError::NotNumber {
+                    line,
+                    column: COLUMNS[c],
+                    text: f.to_string(),
+                })?;
+                if !v.is_finite() {
+                    return Err(TableError::NotFinite {
+                        line,
+                        column: COLUMNS[c],
+                        value: v,
+                    });
+                }
+                vals[c] = v;
+            }
+            if vals[0] < 0.0 {
+                return Err(TableError::NegativeTime { line, t: vals[0] });
+            }
+            if let Some(&prev) = times.last() {
+                if vals[0] <= prev {
+                    return Err(TableError::NotIncreasing {
+                        line,
+                        t: vals[0],
+                        prev,
+                    });
+                }
+            }
+            times.push(vals[0]);
+            rates.push([vals[1], vals[2], vals[3], vals[4], vals[5]]);
+        }
+        if times.is_empty() {
+            return Err(TableError::Empty);
+        }
+        Ok(ServoTable {
+            times_s: times,
+            rates,
+        })
+    }
+
+    /// The table as CSV text. Values are written with Rust's shortest
+    /// round-trip formatting, so reading it back gives the same table bit for bit.
+    pub fn to_csv_string(&self) -> String {
+        let mut s = String::from(TABLE_HEADER);
+        s.push('\n');
+        for (t, r) in self.times_s.iter().zip(&self.rates) {
+            let _ = writeln!(s, "{t:?},{:?},{:?},{:?},{:?},{:?}", r[0], r[1], r[2], r[3], r[4]);
+        }
+        s
+    }
+
+    /// Read a CSV file.
+    pub fn load(path: &Path) -> Result<Self, TableError> {
+        let text = std::fs::read_to_string(path).map_err(|e| TableError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Self::from_csv_str(&text)
+    }
+
+    /// Write a CSV file atomically (temporary file, then rename).
+    pub fn save(&self, path: &Path) -> Result<(), TableError> {
+        crate::io::write_atomic(path, self.to_csv_string().as_bytes()).map_err(|e| TableError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_is_exact() {
+        let t = ServoTable::new(
+            vec![0.0, 0.1309, 0.5],
+            vec![[4.856, 4.856, 12.56, 0.0, 12.56], [0.1 + 0.2, 0.0, 1e-17, -7.48, 3.0], [0.0; 5]],
+        )
+        .unwrap();
+        assert_eq!(ServoTable::from_csv_str(&t.to_csv_string()).unwrap(), t);
+        assert_eq!(t.command_at(0.2)[3], -7.48);
+        assert_eq!(t.command_at(0.5), [0.0; 5]);
+    }
+
+    #[test]
+    fn malformed_files_are_refused_with_their_line() {
+        let h = TABLE_HEADER;
+        assert!(matches!(
+            ServoTable::from_csv_str("t,a,b,c,d,e\n0,0,0,0,0,0"),
+            Err(TableError::Header(_))
+        ));
+        assert_eq!(
+            ServoTable::from_csv_str(&format!("{h}\n0,0,0,0,0,0\n0.1,0,x,0,0,0")),
+            Err(TableError::NotNumber {
+                line: 3,
+                column: "servo3",
+                text: "x".into()
+            })
+        );
+        assert!(matches!(
+            ServoTable::from_csv_str(&format!("{h}\n0,0,0,0,inf,0")),
+            Err(TableError::NotFinite { line: 2, column: "servo7", .. })
+        ));
+        assert!(matches!(
+            ServoTable::from_csv_str(&format!("{h}\n0,0,0,0,NaN,0")),
+            Err(TableError::NotFinite { line: 2, .. })
+        ));
+        assert!(matches!(
+            ServoTable::from_csv_str(&format!("{h}\n0.2,0,0,0,0,0\n0.2,0,0,0,0,0")),
+            Err(TableError::NotIncreasing { line: 3, .. })
+        ));
+        assert!(matches!(
+            ServoTable::from_csv_str(&format!("{h}\n0,0,0,0,0")),
+            Err(TableError::Columns { line: 2, got: 5 })
+        ));
+        assert_eq!(ServoTable::from_csv_str(h), Err(TableError::Empty));
+    }
+}
