@@ -287,7 +287,8 @@ impl ShapeFrame {
             let rho = b.com - com;
             let rho_dot = b.com_vel - com_vel;
             inertia_locked += b.inertia
-                + mass * (Matrix3::from_diagonal_element(rho.norm_squared()) - rho * rho.transpose());
+                + mass
+                    * (Matrix3::from_diagonal_element(rho.norm_squared()) - rho * rho.transpose());
             shape_momentum += mass * rho.cross(&rho_dot) + b.inertia * b.nu;
         }
         let inertia_locked_inv = inertia_locked
@@ -383,7 +384,8 @@ impl ShapeFrame {
         let about_o = |i: usize| self.bodies[i].com.cross(&force[i]) + moment[i];
         let m_front = about_o(FRONT) + about_o(FORE_LEGS);
         let m_back = about_o(BACK) + about_o(HIND_LEGS);
-        let about_pivot = |i: usize, p: &Vector3<f64>| (self.bodies[i].com - p).cross(&force[i]) + moment[i];
+        let about_pivot =
+            |i: usize, p: &Vector3<f64>| (self.bodies[i].com - p).cross(&force[i]) + moment[i];
         let rf = &self.bodies[FRONT].rot;
         let rb = &self.bodies[BACK].rot;
         let y_s = Vector3::y();

@@ -71,6 +71,8 @@ pub struct FlightConfig {
     pub max_step_s: f64,
     /// Whether there is a ground at z = 0 (false: free fall, no touch-down).
     pub ground: bool,
+    /// Gravity, m/s², along world −z.
+    pub gravity_m_s2: f64,
 }
 
 impl Default for FlightConfig {
@@ -78,13 +80,14 @@ impl Default for FlightConfig {
         FlightConfig {
             max_step_s: DEFAULT_MAX_STEP_S,
             ground: true,
+            gravity_m_s2: GRAVITY,
         }
     }
 }
 
-/// Default RK4 step: converges the paper schedule's flip to better than 0.001°
-/// (see the `release` benchmark and `tests/physics.rs`).
-pub const DEFAULT_MAX_STEP_S: f64 = 2.5e-3;
+/// Default RK4 step, s: converges the paper schedule's flip to about 3e-6° and
+/// E to 2e-6 relative (see the `release` benchmark and `tests/physics.rs`).
+pub const DEFAULT_MAX_STEP_S: f64 = 5e-3;
 
 /// Why a release or command was refused.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -213,10 +216,17 @@ struct StepResult {
 
 impl Flight {
     /// Start a flight at `release`.
-    pub fn new(model: &RobotModel, release: &Release, cfg: FlightConfig) -> Result<Self, FlightError> {
+    pub fn new(
+        model: &RobotModel,
+        release: &Release,
+        cfg: FlightConfig,
+    ) -> Result<Self, FlightError> {
         model.validate()?;
         if !(cfg.max_step_s > 0.0 && cfg.max_step_s.is_finite()) {
             return Err(FlightError::Step(cfg.max_step_s));
+        }
+        if !cfg.gravity_m_s2.is_finite() {
+            return Err(FlightError::Release("gravity_m_s2 must be finite".into()));
         }
         let ranges = model.joint_ranges();
         for (j, &q) in release.shape_rad.iter().enumerate() {
@@ -230,7 +240,9 @@ impl Flight {
         }
         let finite3 = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
         if !finite3(&release.spin_rad_s) || !finite3(&release.com_velocity_m_s) {
-            return Err(FlightError::Release("spin and velocity must be finite".into()));
+            return Err(FlightError::Release(
+                "spin and velocity must be finite".into(),
+            ));
         }
         if !release.com_height_m.is_finite() {
             return Err(FlightError::Release("com_height_m must be finite".into()));
@@ -319,6 +331,15 @@ impl Flight {
         Ok(clipped)
     }
 
+    /// Change the largest RK4 step from here on, s.
+    pub fn set_max_step(&mut self, max_step_s: f64) -> Result<(), FlightError> {
+        if !(max_step_s > 0.0 && max_step_s.is_finite()) {
+            return Err(FlightError::Step(max_step_s));
+        }
+        self.cfg.max_step_s = max_step_s;
+        Ok(())
+    }
+
     /// The commanded joint rates (joint side), rad/s.
     pub fn joint_commands(&self) -> [f64; 5] {
         self.command
@@ -336,10 +357,7 @@ impl Flight {
                 self.joints[j].phase(self.command[j], self.ranges[j], self.accel_limit)
             });
             let remaining = t_end - self.time;
-            let seg = phases
-                .iter()
-                .map(|p| p.duration)
-                .fold(remaining, f64::min);
+            let seg = phases.iter().map(|p| p.duration).fold(remaining, f64::min);
             let accel: [f64; 5] = std::array::from_fn(|j| phases[j].accel);
             let start = self.joints;
             // The phase's accelerations hold from here on.
@@ -378,7 +396,9 @@ impl Flight {
 
     /// Integrate one phase segment of length `seg` in equal RK4 steps.
     fn integrate_segment(&mut self, start: &[JointState; 5], accel: &[f64; 5], seg: f64) {
-        let n = ((seg / self.cfg.max_step_s) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
+        let n = ((seg / self.cfg.max_step_s) * (1.0 - 1e-12))
+            .ceil()
+            .max(1.0) as usize;
         let h = seg / n as f64;
         let t_seg = self.time;
         self.elapsed_in_segment = 0.0;
@@ -410,8 +430,11 @@ impl Flight {
         }
         self.shape = shape;
         self.time = time;
-        let rot = UnitQuaternion::new_unchecked(self.attitude).to_rotation_matrix().into_inner();
-        self.flip.sample(&belly_normal(&(rot * self.shape.bodies[FRONT].rot)));
+        let rot = UnitQuaternion::new_unchecked(self.attitude)
+            .to_rotation_matrix()
+            .into_inner();
+        self.flip
+            .sample(&belly_normal(&(rot * self.shape.bodies[FRONT].rot)));
         let omega = self.omega(&self.attitude, &self.shape);
         let l = self.shape.angular_momentum(&self.mp, &omega);
         self.max_l = self.max_l.max(l.norm());
@@ -435,7 +458,10 @@ impl Flight {
             let (z, body) = me.lowest_point(&step.attitude, &end, t_seg + tau0 + dt);
             (z, body, step, end)
         };
-        let (mut a, mut fa) = (0.0, self.lowest_point(&self.attitude, shape0, t_seg + tau0).0);
+        let (mut a, mut fa) = (
+            0.0,
+            self.lowest_point(&self.attitude, shape0, t_seg + tau0).0,
+        );
         let (mut b, mut fb) = (h, eval(self, h).0);
         let mut side = 0i32;
         for _ in 0..200 {
@@ -445,7 +471,7 @@ impl Flight {
             let c = (a * fb - b * fa) / (fb - fa);
             let c = if c > a && c < b { c } else { 0.5 * (a + b) };
             let fc = eval(self, c).0;
-            if fc > 0.0 {
+            if fc > 0.0 && fc.abs() >= 1e-13 {
                 a = c;
                 fa = fc;
                 if side == 1 {
@@ -461,9 +487,11 @@ impl Flight {
                 side = -1;
             }
             if fc.abs() < 1e-13 {
+                b = c;
                 break;
             }
         }
+        // `b` is on or just below the ground, within 1e-10 s of the touch-down.
         let (_, body, step, end) = eval(self, b);
         let time = t_seg + tau0 + b;
         self.commit(step, end, time);
@@ -516,7 +544,7 @@ impl Flight {
         let mut work_signed = [0.0; 5];
         for j in 0..5 {
             work_signed[j] = h / 6.0 * (p1[j] + 2.0 * p2[j] + 2.0 * p3[j] + p4[j]);
-            work_abs[j] = h / 6.0 * (p1[j].abs() + 2.0 * p2[j].abs() + 2.0 * p3[j].abs() + p4[j].abs());
+            work_abs[j] = h * abs_integral_quadratic(p1[j], 0.5 * (p2[j] + p3[j]), p4[j]);
         }
         StepResult {
             attitude: q,
@@ -527,19 +555,22 @@ impl Flight {
 
     /// World position of the centre of mass at time t, m.
     pub fn com_position_at(&self, t: f64) -> Vector3<f64> {
-        self.com0 + self.vcom0 * t - Vector3::new(0.0, 0.0, 0.5 * GRAVITY * t * t)
+        self.com0 + self.vcom0 * t - Vector3::new(0.0, 0.0, 0.5 * self.cfg.gravity_m_s2 * t * t)
     }
 
     /// Lowest z over every body's cylinders, and which body has it.
     fn lowest_point(&self, attitude: &Quaternion<f64>, shape: &ShapeFrame, t: f64) -> (f64, usize) {
-        let rot = UnitQuaternion::new_normalize(*attitude).to_rotation_matrix().into_inner();
+        let rot = UnitQuaternion::new_normalize(*attitude)
+            .to_rotation_matrix()
+            .into_inner();
         let com_z = self.com_position_at(t).z;
         let mp = &self.mp;
-        let cyl_low = |centre_s: &Vector3<f64>, axis_world: &Vector3<f64>, half_len: f64, radius: f64| {
-            let z = com_z + (rot.row(2) * (centre_s - shape.com))[0];
-            let az = axis_world.z.clamp(-1.0, 1.0);
-            z - half_len * az.abs() - radius * (1.0 - az * az).max(0.0).sqrt()
-        };
+        let cyl_low =
+            |centre_s: &Vector3<f64>, axis_world: &Vector3<f64>, half_len: f64, radius: f64| {
+                let z = com_z + (rot.row(2) * (centre_s - shape.com))[0];
+                let az = axis_world.z.clamp(-1.0, 1.0);
+                z - half_len * az.abs() - radius * (1.0 - az * az).max(0.0).sqrt()
+            };
         let mut best = (f64::INFINITY, 0usize);
         for (i, b) in shape.bodies.iter().enumerate() {
             let low = if i == FRONT || i == BACK {
@@ -616,7 +647,7 @@ impl Flight {
     /// Velocity of body `i`'s centre of mass, world frame, m/s.
     pub fn body_velocity_world(&self, i: usize) -> Vector3<f64> {
         let w = self.omega(&self.attitude, &self.shape);
-        let vcom = self.vcom0 - Vector3::new(0.0, 0.0, GRAVITY * self.time);
+        let vcom = self.vcom0 - Vector3::new(0.0, 0.0, self.cfg.gravity_m_s2 * self.time);
         vcom + self.attitude() * self.shape.body_velocity(i, &w)
     }
 
@@ -709,5 +740,67 @@ impl Flight {
             touchdown: self.touchdown,
             landing_ready: landing_ready(&joints),
         }
+    }
+}
+
+/// ∫₀¹ |P(s)| ds for the quadratic P through (0, a), (½, b), (1, c).
+///
+/// Where P keeps its sign this is Simpson's rule (the RK4 weights); where the
+/// servo power changes sign inside a step, the kink is placed at the
+/// quadratic's root instead of being smeared over the step.
+pub fn abs_integral_quadratic(a: f64, b: f64, c: f64) -> f64 {
+    if (a >= 0.0 && b >= 0.0 && c >= 0.0) || (a <= 0.0 && b <= 0.0 && c <= 0.0) {
+        return (a + 4.0 * b + c).abs() / 6.0;
+    }
+    // P(s) = a + p s + r s².
+    let p = -3.0 * a + 4.0 * b - c;
+    let r = 2.0 * a - 4.0 * b + 2.0 * c;
+    let antideriv = |s: f64| a * s + 0.5 * p * s * s + r * s * s * s / 3.0;
+    let mut roots = [0.0f64; 2];
+    let mut n = 0;
+    if r.abs() < 1e-300 {
+        if p != 0.0 {
+            roots[0] = -a / p;
+            n = 1;
+        }
+    } else {
+        let disc = p * p - 4.0 * r * a;
+        if disc >= 0.0 {
+            let sq = disc.sqrt();
+            // Numerically stable pair of roots.
+            let qq = -0.5 * (p + p.signum() * sq);
+            let (r1, r2) = if qq != 0.0 {
+                (qq / r, a / qq)
+            } else {
+                (0.0, 0.0)
+            };
+            roots = [r1.min(r2), r1.max(r2)];
+            n = 2;
+        }
+    }
+    let mut total = 0.0;
+    let mut last = 0.0;
+    for &x in roots.iter().take(n) {
+        if x > last && x < 1.0 {
+            total += (antideriv(x) - antideriv(last)).abs();
+            last = x;
+        }
+    }
+    total + (antideriv(1.0) - antideriv(last)).abs()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::abs_integral_quadratic;
+
+    #[test]
+    fn abs_integral_of_quadratics() {
+        // Same sign: Simpson.
+        assert!((abs_integral_quadratic(1.0, 2.0, 3.0) - 2.0).abs() < 1e-15);
+        // Linear through zero at ½: P = 2s − 1, ∫|P| = ½.
+        assert!((abs_integral_quadratic(-1.0, 0.0, 1.0) - 0.5).abs() < 1e-15);
+        // P = s² − ¼ (root at ½): ∫|P| = 1/4.
+        let v = abs_integral_quadratic(-0.25, 0.0, 0.75);
+        assert!((v - 0.25).abs() < 1e-15, "{v}");
     }
 }

@@ -105,7 +105,8 @@ mod tests {
         let r = nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), 3.0);
         let q = quat_wxyz(r.matrix());
         assert!(q[0] >= 0.0);
-        let back = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
+        let back =
+            UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
         assert!((back.to_rotation_matrix().matrix() - r.matrix()).norm() < 1e-12);
     }
 }

@@ -216,7 +216,8 @@ impl RobotModel {
 
     /// Parse and validate a model from TOML text. Unknown keys are refused.
     pub fn from_toml_str(text: &str) -> Result<Self, ModelError> {
-        let model: RobotModel = toml::from_str(text).map_err(|e| ModelError::Toml(e.to_string()))?;
+        let model: RobotModel =
+            toml::from_str(text).map_err(|e| ModelError::Toml(e.to_string()))?;
         model.validate()?;
         Ok(model)
     }

@@ -59,7 +59,11 @@ impl JointState {
         } else if command < -RATE_EPS {
             false
         } else {
-            let accel = if v == 0.0 { 0.0 } else { -v.signum() * accel_limit };
+            let accel = if v == 0.0 {
+                0.0
+            } else {
+                -v.signum() * accel_limit
+            };
             let duration = v.abs() / accel_limit;
             return if v == 0.0 {
                 Phase {
@@ -135,7 +139,11 @@ impl JointState {
             PhaseEnd::RateZero => next.rate = 0.0,
             PhaseEnd::RestOnLimit => {
                 next.rate = 0.0;
-                next.angle = if phase.accel < 0.0 { range[1] } else { range[0] };
+                next.angle = if phase.accel < 0.0 {
+                    range[1]
+                } else {
+                    range[0]
+                };
             }
             PhaseEnd::ReachCap | PhaseEnd::Never => {}
         }

@@ -72,17 +72,51 @@ impl PaperSchedule {
             if ok && value.is_finite() {
                 Ok(())
             } else {
-                Err(ScheduleError::Bound { field, value, bound })
+                Err(ScheduleError::Bound {
+                    field,
+                    value,
+                    bound,
+                })
             }
         };
-        check("swing_angle_rad", self.swing_angle_rad, self.swing_angle_rad >= 0.0, ">= 0")?;
-        check("leg_rate_rad_s", self.leg_rate_rad_s, self.leg_rate_rad_s > 0.0, "> 0")?;
-        check("turn_time_s", self.turn_time_s, self.turn_time_s > 0.0, "> 0")?;
-        check("unbend_start_s", self.unbend_start_s, self.unbend_start_s >= 0.0, ">= 0")?;
-        check("unbend_duration_s", self.unbend_duration_s, self.unbend_duration_s >= 0.0, ">= 0")?;
+        check(
+            "swing_angle_rad",
+            self.swing_angle_rad,
+            self.swing_angle_rad >= 0.0,
+            ">= 0",
+        )?;
+        check(
+            "leg_rate_rad_s",
+            self.leg_rate_rad_s,
+            self.leg_rate_rad_s > 0.0,
+            "> 0",
+        )?;
+        check(
+            "turn_time_s",
+            self.turn_time_s,
+            self.turn_time_s > 0.0,
+            "> 0",
+        )?;
+        check(
+            "unbend_start_s",
+            self.unbend_start_s,
+            self.unbend_start_s >= 0.0,
+            ">= 0",
+        )?;
+        check(
+            "unbend_duration_s",
+            self.unbend_duration_s,
+            self.unbend_duration_s >= 0.0,
+            ">= 0",
+        )?;
         check("twist_rate_rad_s", self.twist_rate_rad_s, true, "finite")?;
         check("unbend_rate_rad_s", self.unbend_rate_rad_s, true, "finite")?;
-        check("leg_gear_ratio", self.leg_gear_ratio, self.leg_gear_ratio > 0.0, "> 0")?;
+        check(
+            "leg_gear_ratio",
+            self.leg_gear_ratio,
+            self.leg_gear_ratio > 0.0,
+            "> 0",
+        )?;
         let swing_time = self.swing_angle_rad / self.leg_rate_rad_s;
         check(
             "swing_angle_rad / leg_rate_rad_s",
@@ -111,7 +145,8 @@ impl PaperSchedule {
         } else {
             0.0
         };
-        let waist = if t >= self.unbend_start_s && t < self.unbend_start_s + self.unbend_duration_s {
+        let waist = if t >= self.unbend_start_s && t < self.unbend_start_s + self.unbend_duration_s
+        {
             -self.unbend_rate_rad_s
         } else {
             0.0

@@ -21,9 +21,16 @@ impl Ending {
 pub fn drive_table(flight: &mut Flight, table: &ServoTable, t_end: f64) -> Result<(), FlightError> {
     while flight.touchdown().is_none() && t_end - flight.time_s() > 1e-13 {
         let t = flight.time_s();
-        flight.set_servo_rates(&table.command_at(t))?;
+        // The flight's clock may stop an ulp short of a row: the row in force and
+        // the next switch come from one tolerant index.
         let k = table.times_s.partition_point(|&s| s <= t + 1e-12);
-        let next = table.times_s.get(k).copied().unwrap_or(f64::INFINITY).min(t_end);
+        flight.set_servo_rates(&if k == 0 { [0.0; 5] } else { table.rates[k - 1] })?;
+        let next = table
+            .times_s
+            .get(k)
+            .copied()
+            .unwrap_or(f64::INFINITY)
+            .min(t_end);
         flight.advance(next - t);
     }
     Ok(())
@@ -41,7 +48,12 @@ pub fn fly_table(
         Ending::TouchDown { max_time_s } => (true, max_time_s),
         Ending::FreeFall { time_s } => (false, time_s),
     };
-    let mut flight = Flight::new(model, release, FlightConfig { max_step_s, ground })?;
+    let cfg = FlightConfig {
+        max_step_s,
+        ground,
+        ..FlightConfig::default()
+    };
+    let mut flight = Flight::new(model, release, cfg)?;
     drive_table(&mut flight, table, t_end)?;
     Ok((flight.summary(), flight))
 }

@@ -175,7 +175,11 @@ impl ServoTable {
         let mut s = String::from(TABLE_HEADER);
         s.push('\n');
         for (t, r) in self.times_s.iter().zip(&self.rates) {
-            let _ = writeln!(s, "{t:?},{:?},{:?},{:?},{:?},{:?}", r[0], r[1], r[2], r[3], r[4]);
+            let _ = writeln!(
+                s,
+                "{t:?},{:?},{:?},{:?},{:?},{:?}",
+                r[0], r[1], r[2], r[3], r[4]
+            );
         }
         s
     }
@@ -206,7 +210,11 @@ mod tests {
     fn round_trip_is_exact() {
         let t = ServoTable::new(
             vec![0.0, 0.1309, 0.5],
-            vec![[4.856, 4.856, 12.56, 0.0, 12.56], [0.1 + 0.2, 0.0, 1e-17, -7.48, 3.0], [0.0; 5]],
+            vec![
+                [4.856, 4.856, 12.56, 0.0, 12.56],
+                [0.1 + 0.2, 0.0, 1e-17, -7.48, 3.0],
+                [0.0; 5],
+            ],
         )
         .unwrap();
         assert_eq!(ServoTable::from_csv_str(&t.to_csv_string()).unwrap(), t);
@@ -231,7 +239,11 @@ mod tests {
         );
         assert!(matches!(
             ServoTable::from_csv_str(&format!("{h}\n0,0,0,0,inf,0")),
-            Err(TableError::NotFinite { line: 2, column: "servo7", .. })
+            Err(TableError::NotFinite {
+                line: 2,
+                column: "servo7",
+                ..
+            })
         ));
         assert!(matches!(
             ServoTable::from_csv_str(&format!("{h}\n0,0,0,0,NaN,0")),
