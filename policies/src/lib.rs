@@ -12,3 +12,8 @@ pub mod table;
 pub use paper::PaperSchedule;
 pub use rollout::{fly_table, Ending};
 pub use table::ServoTable;
+pub mod plot;
+pub mod report;
+pub mod search;
+pub mod sweep;
+pub mod theory;

@@ -1,1 +1,251 @@
-fn main() {}
+//! `policies`: evaluate schedules, reproduce the paper's studies, tune and
+//! optimise open-loop schedules.
+
+use anyhow::{bail, Context, Result};
+use cat_env::{Release, RobotModel};
+use cat_policies::report::EvalReport;
+use cat_policies::rollout::{fly_table, Ending};
+use cat_policies::search::{optimize_table, tune_paper, OptimizeConfig, TuneConfig};
+use cat_policies::{PaperSchedule, ServoTable};
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "policies",
+    version,
+    about = "Schedules and policies for the free-falling cat robot"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Args, Clone)]
+struct Common {
+    /// Robot model TOML (default: the paper robot of MODEL.md).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Largest RK4 step of the flight solver, s.
+    #[arg(long, default_value_t = cat_env::flight::DEFAULT_MAX_STEP_S)]
+    max_step: f64,
+}
+
+impl Common {
+    fn model(&self) -> Result<RobotModel> {
+        match &self.model {
+            Some(p) => {
+                RobotModel::load(p).with_context(|| format!("loading robot model {}", p.display()))
+            }
+            None => Ok(RobotModel::paper()),
+        }
+    }
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// One release of a schedule: MODEL.md's figures.
+    Eval {
+        /// `paper` (the paper's schedule for --beta, --leg-rate) or `table:FILE.csv`.
+        #[arg(long, default_value = "paper")]
+        policy: String,
+        /// Swing angle β of the paper schedule, degrees.
+        #[arg(long, default_value_t = 60.0)]
+        beta: f64,
+        /// Leg joint rate ω_L of the paper schedule, rad/s.
+        #[arg(long, default_value_t = 8.0)]
+        leg_rate: f64,
+        /// No ground: fly to this time, s (the paper's studies use 0.65). Default: the 2 m drop to touch-down.
+        #[arg(long)]
+        free_fall: Option<f64>,
+        /// Print one JSON object instead of a table.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// The paper's Section III studies on the exact model: CSV, PNG and summary.md.
+    Sweep {
+        /// Output folder.
+        #[arg(long, default_value = "results/sweep")]
+        out: PathBuf,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Search the paper's family of schedules for the cheapest successful landing.
+    TunePaper {
+        /// Tilt bound for success, degrees (both halves).
+        #[arg(long, default_value_t = 1.0)]
+        tilt: f64,
+        /// Independent restarts of the search.
+        #[arg(long, default_value_t = 12)]
+        restarts: usize,
+        /// Evaluations per restart.
+        #[arg(long, default_value_t = 1500)]
+        evals: usize,
+        /// Random seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Write the best schedule as a servo table CSV.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print one JSON object (the eval figures plus the parameters).
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// CMA-ES on the open-loop table itself (a row per 20 ms), from the best tune-paper schedule.
+    Optimize {
+        /// Tilt bound for success, degrees (both halves).
+        #[arg(long, default_value_t = 1.0)]
+        tilt: f64,
+        /// Total release evaluations.
+        #[arg(long, default_value_t = 60_000)]
+        evals: usize,
+        /// Start from this table instead of running tune-paper first.
+        #[arg(long)]
+        start: Option<PathBuf>,
+        /// Row period of the table, s.
+        #[arg(long, default_value_t = 0.02)]
+        period: f64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Write the best table as CSV.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        common: Common,
+    },
+}
+
+fn parse_policy(spec: &str, beta_deg: f64, leg_rate: f64) -> Result<ServoTable> {
+    if spec == "paper" {
+        return Ok(PaperSchedule::paper(beta_deg.to_radians(), leg_rate).to_table()?);
+    }
+    if let Some(path) = spec.strip_prefix("table:") {
+        return ServoTable::load(std::path::Path::new(path))
+            .with_context(|| format!("reading servo table {path}"));
+    }
+    bail!("unknown policy `{spec}`: use `paper` or `table:FILE.csv`")
+}
+
+fn ending(free_fall: Option<f64>) -> Result<Ending> {
+    match free_fall {
+        None => Ok(Ending::DROP),
+        Some(t) if t > 0.0 && t.is_finite() => Ok(Ending::FreeFall { time_s: t }),
+        Some(t) => bail!("--free-fall must be a positive time in seconds, got {t}"),
+    }
+}
+
+fn main() -> Result<()> {
+    match Cli::parse().command {
+        Command::Eval {
+            policy,
+            beta,
+            leg_rate,
+            free_fall,
+            json,
+            common,
+        } => {
+            let model = common.model()?;
+            let table = parse_policy(&policy, beta, leg_rate)?;
+            let (summary, _) = fly_table(
+                &model,
+                &Release::paper(),
+                &table,
+                ending(free_fall)?,
+                common.max_step,
+            )?;
+            let report = EvalReport::from(&summary);
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{}", report.to_table());
+            }
+        }
+        Command::Sweep { out, common } => {
+            let model = common.model()?;
+            let summary = cat_policies::sweep::run_sweep(&model, &out, common.max_step)?;
+            println!("{summary}");
+            eprintln!("wrote {}", out.display());
+        }
+        Command::TunePaper {
+            tilt,
+            restarts,
+            evals,
+            seed,
+            out,
+            json,
+            common,
+        } => {
+            let model = common.model()?;
+            let cfg = TuneConfig {
+                tilt_deg: tilt,
+                restarts,
+                evals_per_restart: evals,
+                seed,
+                max_step_s: common.max_step,
+            };
+            let best = tune_paper(&model, &cfg)?;
+            if let Some(p) = &out {
+                best.table.save(p)?;
+                eprintln!("wrote {}", p.display());
+            }
+            if json {
+                let mut v = serde_json::to_value(EvalReport::from(&best.summary))?;
+                v["parameters"] = serde_json::to_value(best.schedule)?;
+                println!("{}", serde_json::to_string_pretty(&v)?);
+            } else {
+                println!("{:#?}", best.schedule);
+                print!("{}", EvalReport::from(&best.summary).to_table());
+            }
+        }
+        Command::Optimize {
+            tilt,
+            evals,
+            start,
+            period,
+            seed,
+            out,
+            json,
+            common,
+        } => {
+            let model = common.model()?;
+            let start = match start {
+                Some(p) => ServoTable::load(&p)?,
+                None => {
+                    eprintln!("no --start table: running tune-paper first");
+                    let cfg = TuneConfig {
+                        tilt_deg: tilt,
+                        seed,
+                        max_step_s: common.max_step,
+                        ..TuneConfig::default()
+                    };
+                    tune_paper(&model, &cfg)?.table
+                }
+            };
+            let cfg = OptimizeConfig {
+                tilt_deg: tilt,
+                evals,
+                period_s: period,
+                seed,
+                max_step_s: common.max_step,
+            };
+            let best = optimize_table(&model, &start, &cfg)?;
+            if let Some(p) = &out {
+                best.table.save(p)?;
+                eprintln!("wrote {}", p.display());
+            }
+            let report = EvalReport::from(&best.summary);
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{}", report.to_table());
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,142 @@
+//! PNG plots (plotters): line charts and heat maps.
+
+use plotters::prelude::*;
+use std::path::Path;
+
+/// One line of a chart: label, points, and whether to draw markers only.
+pub struct Series<'a> {
+    pub label: &'a str,
+    pub points: Vec<(f64, f64)>,
+    pub markers_only: bool,
+}
+
+const COLORS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(90, 90, 90),
+];
+
+fn bounds(series: &[Series]) -> ((f64, f64), (f64, f64)) {
+    let pts = series.iter().flat_map(|s| s.points.iter());
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for &(x, y) in pts {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    let pad = |a: f64, b: f64| {
+        let d = if b > a { 0.06 * (b - a) } else { 1.0 };
+        (a - d, b + d)
+    };
+    (pad(x0, x1), pad(y0, y1))
+}
+
+/// A line chart with a legend, written as PNG.
+pub fn line_chart(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+) -> anyhow::Result<()> {
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let ((x0, x1), (y0, y1)) = bounds(series);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .label_style(("sans-serif", 15))
+        .draw()?;
+    for (k, s) in series.iter().enumerate() {
+        let c = COLORS[k % COLORS.len()];
+        let style = c.stroke_width(2);
+        if s.markers_only {
+            chart
+                .draw_series(s.points.iter().map(|&p| Circle::new(p, 5, c.filled())))?
+                .label(s.label)
+                .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));
+        } else {
+            chart
+                .draw_series(LineSeries::new(s.points.clone(), style))?
+                .label(s.label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+            chart.draw_series(s.points.iter().map(|&p| Circle::new(p, 3, c.filled())))?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// A heat map of `values[i][j]` at (xs[i], ys[j]), with each cell's value printed.
+pub fn heat_map(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    xs: &[f64],
+    ys: &[f64],
+    values: &[Vec<f64>],
+) -> anyhow::Result<()> {
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (nx, ny) = (xs.len(), ys.len());
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(0..nx, 0..ny)?;
+    let xs_l: Vec<String> = xs.iter().map(|x| format!("{x}")).collect();
+    let ys_l: Vec<String> = ys.iter().map(|y| format!("{y}")).collect();
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .x_labels(nx)
+        .y_labels(ny)
+        .x_label_formatter(&|i| xs_l.get(*i).cloned().unwrap_or_default())
+        .y_label_formatter(&|j| ys_l.get(*j).cloned().unwrap_or_default())
+        .label_style(("sans-serif", 15))
+        .draw()?;
+    let flat: Vec<f64> = values.iter().flatten().copied().collect();
+    let lo = flat.iter().copied().fold(f64::MAX, f64::min);
+    let hi = flat.iter().copied().fold(f64::MIN, f64::max);
+    for (i, col) in values.iter().enumerate() {
+        for (j, &v) in col.iter().enumerate() {
+            let u = if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
+            let c = HSLColor(0.66 * (1.0 - u), 0.75, 0.55);
+            chart.draw_series(std::iter::once(Rectangle::new(
+                [(i, j), (i + 1, j + 1)],
+                c.filled(),
+            )))?;
+            chart.draw_series(std::iter::once(Text::new(
+                format!("{v:.1}"),
+                (i, j + 1),
+                ("sans-serif", 14).into_font().color(&BLACK),
+            )))?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}
