@@ -19,3 +19,11 @@ pub mod servo;
 pub use flight::{Energy, Flight, FlightConfig, FlightError, FlightSummary, Release, TouchDown};
 pub use model::RobotModel;
 pub use nalgebra;
+pub mod cat_env;
+pub mod reward;
+pub mod vec_env;
+
+pub use cat_env::{
+    ActionMode, CatEnv, EnvConfig, EnvError, EpisodeOutcome, Randomization, Space, StepResult,
+};
+pub use vec_env::VecEnv;

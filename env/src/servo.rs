@@ -84,7 +84,15 @@ impl JointState {
         let d = if up { range[1] - q } else { q - range[0] }.max(0.0);
         let a = accel_limit;
         let on_cap = |u: f64| u * u >= 2.0 * a * d * (1.0 - 1e-12) - 1e-18;
-        let (accel, duration, end) = if d.is_finite() && on_cap(u) {
+        // Time until an accelerating (+a) or cruising joint meets the cap.
+        let t_cap_accel = ((0.5 * (u * u + 2.0 * a * d)).sqrt() - u) / a;
+        let t_cap_cruise = (d - u * u / (2.0 * a)) / u;
+        let cruising = (c - u).abs() <= RATE_EPS && u > RATE_EPS;
+        // Meeting the cap within rounding counts as being on it: a zero-length
+        // "reach the cap" phase would otherwise repeat for ever.
+        let meets_cap_now =
+            (c > u + RATE_EPS && t_cap_accel <= 1e-12) || (cruising && t_cap_cruise <= 1e-12);
+        let (accel, duration, end) = if d.is_finite() && (on_cap(u) || meets_cap_now) {
             // On the cap curve (or at rest on the limit): decelerate onto the limit.
             if u <= RATE_EPS && d <= 1e-15 {
                 // At rest on the limit, commanded into it: stay.
@@ -93,8 +101,6 @@ impl JointState {
                 (-a, u.max(0.0) / a, PhaseEnd::RestOnLimit)
             }
         } else {
-            // Time until an accelerating (+a) or cruising joint meets the cap.
-            let t_cap_accel = ((0.5 * (u * u + 2.0 * a * d)).sqrt() - u) / a;
             if c > u + RATE_EPS {
                 let t_cmd = (c - u) / a;
                 if t_cap_accel < t_cmd {
@@ -109,8 +115,7 @@ impl JointState {
                     (-a, (u - c) / a, PhaseEnd::ReachCommand)
                 }
             } else if u > RATE_EPS && d.is_finite() {
-                let t = (d - u * u / (2.0 * a)) / u;
-                (0.0, t.max(0.0), PhaseEnd::ReachCap)
+                (0.0, t_cap_cruise, PhaseEnd::ReachCap)
             } else {
                 (0.0, f64::INFINITY, PhaseEnd::Never)
             }
@@ -203,6 +208,32 @@ mod tests {
         assert!((s2.rate - 0.0).abs() < 1e-12);
         let s3 = run(s, -10.0, FREE, 0.015);
         assert!((s3.rate + 10.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn states_on_the_cap_within_rounding_make_progress() {
+        // Angles a few ulps either side of the cap curve, accelerating or cruising.
+        let range = [0.0, 1.0];
+        for v in [0.3, 5.0, 14.0] {
+            let d = v * v / (2.0 * A);
+            let mut q: f64 = 1.0 - d;
+            for _ in 0..8 {
+                q = f64::from_bits(q.to_bits() - 1);
+            }
+            for _ in 0..16 {
+                for cmd in [v, v + 3.0, 24.0] {
+                    let s = JointState { angle: q, rate: v };
+                    let p = s.phase(cmd, range, A);
+                    assert!(
+                        p.duration > 0.0 || p.end == PhaseEnd::RestOnLimit,
+                        "{s:?} {cmd}: {p:?}"
+                    );
+                    let end = run(s, cmd, range, 0.1);
+                    assert_eq!(end.angle, 1.0);
+                }
+                q = f64::from_bits(q.to_bits() + 1);
+            }
+        }
     }
 
     #[test]

@@ -197,10 +197,17 @@ fn main() -> Result<()> {
             if json {
                 let mut v = serde_json::to_value(EvalReport::from(&best.summary))?;
                 v["parameters"] = serde_json::to_value(best.schedule)?;
+                v["feasible"] = best.feasible.into();
+                v["tilt_bound_deg"] = tilt.into();
+                v["evaluations"] = best.evaluations.into();
                 println!("{}", serde_json::to_string_pretty(&v)?);
             } else {
                 println!("{:#?}", best.schedule);
                 print!("{}", EvalReport::from(&best.summary).to_table());
+                println!(
+                    "meets the {tilt} deg bound: {} ({} evaluations)",
+                    best.feasible, best.evaluations
+                );
             }
         }
         Command::Optimize {
@@ -241,9 +248,17 @@ fn main() -> Result<()> {
             }
             let report = EvalReport::from(&best.summary);
             if json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
+                let mut v = serde_json::to_value(report)?;
+                v["feasible"] = best.feasible.into();
+                v["tilt_bound_deg"] = tilt.into();
+                v["evaluations"] = best.evaluations.into();
+                println!("{}", serde_json::to_string_pretty(&v)?);
             } else {
                 print!("{}", report.to_table());
+                println!(
+                    "meets the {tilt} deg bound: {} ({} evaluations)",
+                    best.feasible, best.evaluations
+                );
             }
         }
     }

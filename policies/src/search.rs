@@ -35,9 +35,22 @@ pub fn violation_deg(s: &FlightSummary, tilt_deg: f64) -> f64 {
         + not_landed
 }
 
-/// The cost the searches minimise: E, J, plus the penalty.
+/// The searches aim this far inside every bound, degrees, so that what they
+/// report meets the bound itself rather than sitting on it.
+const MARGIN_DEG: f64 = 0.01;
+
+/// The cost the searches minimise: E, J, plus the penalty (with the margin).
 pub fn cost(s: &FlightSummary, tilt_deg: f64) -> f64 {
-    s.energy.total_j() + PENALTY_J_PER_DEG * violation_deg(s, tilt_deg)
+    let over = |v: f64, bound: f64| (v - bound + MARGIN_DEG).max(0.0);
+    let j = s.joints_rad.map(f64::to_degrees);
+    let not_landed = if s.touchdown.is_some() { 0.0 } else { 180.0 };
+    let v = over(s.tilt_front_deg, tilt_deg)
+        + over(s.tilt_back_deg, tilt_deg)
+        + over(j[0], LANDING_READY_DEG)
+        + over(j[1], LANDING_READY_DEG)
+        + over(j[3], LANDING_READY_DEG)
+        + not_landed;
+    s.energy.total_j() + PENALTY_J_PER_DEG * v
 }
 
 /// Separable CMA-ES, minimising.

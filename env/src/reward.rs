@@ -1,0 +1,128 @@
+//! The reward: an upright landing minus energy.
+//!
+//! Per control step: `−energy_per_j × ΔE`, the servo work done in the step.
+//! At touch-down (terminal), with the tilts of both halves and the shape:
+//! `upright × ½(cos tilt_F + cos tilt_B)` (+upright on the feet, −upright on
+//! the back), `precise × ½(exp(−tilt_F/scale) + exp(−tilt_B/scale))` for the
+//! last degrees, `ready × readiness` (1 when legs and waist are within 10° of
+//! landing shape, falling off beyond), `feet_first` when a leg touches first,
+//! and `success` when MODEL.md's success holds. A truncated episode (no
+//! landing before the time limit) gets no terminal term.
+
+use crate::metrics::LANDING_READY_DEG;
+
+/// Every weight of the reward, with its default and why.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RewardConfig {
+    /// Per joule of servo work. 1/J: the paper schedule's ~3 J costs 3, a third of `upright`.
+    pub energy_per_j: f64,
+    /// Scale of the cosine attitude term. 10: dominates energy, so upright always beats cheap.
+    pub upright: f64,
+    /// Scale of the sharp attitude term. 5: rewards the last degrees that the cosine barely sees.
+    pub precise: f64,
+    /// Tilt scale of the sharp term, degrees. 2°: most of it is earned inside 5°.
+    pub precise_scale_deg: f64,
+    /// Landing-ready shape (legs extended, waist straight). 3: lands on its feet, not its belly.
+    pub ready: f64,
+    /// A leg is the first body to touch. 1: a tie-breaker toward feet-first landings.
+    pub feet_first: f64,
+    /// MODEL.md success (both tilts ≤ `success_tilt_deg`, landing-ready). 5: the goal itself.
+    pub success: f64,
+    /// Tilt bound of the success bonus, degrees. 10°: MODEL.md's default.
+    pub success_tilt_deg: f64,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        RewardConfig {
+            energy_per_j: 1.0,
+            upright: 10.0,
+            precise: 5.0,
+            precise_scale_deg: 2.0,
+            ready: 3.0,
+            feet_first: 1.0,
+            success: 5.0,
+            success_tilt_deg: 10.0,
+        }
+    }
+}
+
+/// What the terminal reward looks at.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Landing {
+    pub tilt_front_deg: f64,
+    pub tilt_back_deg: f64,
+    /// q2, q3, q5, q7, q9 at touch-down, rad.
+    pub joints_rad: [f64; 5],
+    pub feet_first: bool,
+}
+
+impl RewardConfig {
+    /// The cost of `work_j` joules of servo work.
+    pub fn energy_cost(&self, work_j: f64) -> f64 {
+        -self.energy_per_j * work_j
+    }
+
+    /// How landing-ready a shape is: 1 within 10°, decaying over the next 20°.
+    pub fn readiness(joints_rad: &[f64; 5]) -> f64 {
+        let excess: f64 = [joints_rad[0], joints_rad[1], joints_rad[3]]
+            .iter()
+            .map(|q| (q.to_degrees() - LANDING_READY_DEG).max(0.0))
+            .sum();
+        (-excess / 20.0).exp()
+    }
+
+    /// Whether a landing is MODEL.md's success at `success_tilt_deg`.
+    pub fn is_success(&self, l: &Landing) -> bool {
+        l.tilt_front_deg <= self.success_tilt_deg
+            && l.tilt_back_deg <= self.success_tilt_deg
+            && crate::metrics::landing_ready(&l.joints_rad)
+    }
+
+    /// The terminal reward at touch-down.
+    pub fn terminal(&self, l: &Landing) -> f64 {
+        let (tf, tb) = (l.tilt_front_deg, l.tilt_back_deg);
+        let cos = 0.5 * (tf.to_radians().cos() + tb.to_radians().cos());
+        let sharp =
+            0.5 * ((-tf / self.precise_scale_deg).exp() + (-tb / self.precise_scale_deg).exp());
+        self.upright * cos
+            + self.precise * sharp
+            + self.ready * Self::readiness(&l.joints_rad)
+            + if l.feet_first { self.feet_first } else { 0.0 }
+            + if self.is_success(l) {
+                self.success
+            } else {
+                0.0
+            }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn upright_and_cheap_beats_upright_and_costly_beats_on_its_side_or_back() {
+        let r = RewardConfig::default();
+        let landing = |tilt: f64, ready: bool| Landing {
+            tilt_front_deg: tilt,
+            tilt_back_deg: tilt,
+            joints_rad: if ready {
+                [0.0; 5]
+            } else {
+                [1.2, 1.2, 0.0, 1.0, 0.0]
+            },
+            feet_first: tilt < 45.0,
+        };
+        let total = |l: &Landing, e: f64| r.terminal(l) + r.energy_cost(e);
+        let cheap = total(&landing(1.0, true), 2.0);
+        let costly = total(&landing(1.0, true), 6.0);
+        let side_free = total(&landing(90.0, true), 0.0);
+        let back_free = total(&landing(180.0, false), 0.0);
+        assert!(cheap > costly, "{cheap} vs {costly}");
+        assert!(costly > side_free, "{costly} vs {side_free}");
+        assert!(side_free > back_free);
+        // Precise beats merely upright.
+        assert!(total(&landing(0.5, true), 3.0) > total(&landing(8.0, true), 3.0));
+    }
+}

@@ -1,0 +1,194 @@
+//! Gymnasium-style conformance of CatEnv and VecEnv, a random-action fuzz over
+//! the `robust` preset, and the bad-action cases.
+
+use cat_env::cat_env::{ACT_DIM, OBS_DIM};
+use cat_env::{ActionMode, CatEnv, EnvConfig, EnvError, Randomization, VecEnv};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn robust(mode: ActionMode) -> EnvConfig {
+    EnvConfig {
+        randomization: Randomization::ROBUST,
+        action_mode: mode,
+        ..EnvConfig::default()
+    }
+}
+
+fn random_action(rng: &mut ChaCha8Rng, scale: f32) -> [f32; ACT_DIM] {
+    std::array::from_fn(|_| rng.random_range(-scale..scale))
+}
+
+#[test]
+fn spaces_contain_every_observation_and_flags_are_exclusive() {
+    let mut env = CatEnv::new(robust(ActionMode::Normalized)).unwrap();
+    let space = env.observation_space();
+    assert_eq!(space.shape(), [OBS_DIM]);
+    assert_eq!(env.action_space().shape(), [ACT_DIM]);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let (mut obs, _) = env.reset(Some(3)).unwrap();
+    let mut episodes = 0;
+    while episodes < 40 {
+        assert!(space.contains(&obs), "{obs:?}");
+        let s = env.step(&random_action(&mut rng, 1.2)).unwrap();
+        assert!(!(s.terminated && s.truncated));
+        obs = s.obs;
+        if s.terminated || s.truncated {
+            assert!(space.contains(&obs), "final {obs:?}");
+            let out = s
+                .info
+                .outcome
+                .expect("an ended episode reports its outcome");
+            assert_eq!(out.touchdown_s.is_some(), s.terminated);
+            episodes += 1;
+            obs = env.reset(None).unwrap().0;
+        }
+    }
+}
+
+#[test]
+fn seeded_resets_and_steps_are_deterministic() {
+    let run = || {
+        let mut env = CatEnv::new(robust(ActionMode::ServoRates)).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (o, info) = env.reset(Some(77)).unwrap();
+        let mut trace = vec![o.to_vec()];
+        for _ in 0..20 {
+            let s = env.step(&random_action(&mut rng, 15.0)).unwrap();
+            trace.push(s.obs.to_vec());
+            trace.push(vec![s.reward as f32]);
+            if s.terminated || s.truncated {
+                break;
+            }
+        }
+        (trace, info.release.com_height_m)
+    };
+    assert_eq!(run(), run());
+    let mut env = CatEnv::new(robust(ActionMode::ServoRates)).unwrap();
+    let a = env.reset(Some(1)).unwrap().1.release;
+    let b = env.reset(Some(2)).unwrap().1.release;
+    assert_ne!(a, b, "different seeds give different releases");
+}
+
+#[test]
+fn bad_actions_are_refused_and_leave_the_state_untouched() {
+    let mut env = CatEnv::new(EnvConfig::default()).unwrap();
+    env.reset(Some(0)).unwrap();
+    env.step(&[1.0; ACT_DIM]).unwrap();
+    let before = env.observe();
+    for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+        let mut a = [0.5; ACT_DIM];
+        a[3] = bad;
+        assert!(matches!(
+            env.step(&a),
+            Err(EnvError::NonFiniteAction { index: 3, .. })
+        ));
+        assert_eq!(env.observe(), before);
+    }
+    // Out of bounds: clipped and reported.
+    let s = env.step(&[100.0, 0.0, -100.0, 0.0, 0.0]).unwrap();
+    assert_eq!(s.info.clipped, [true, false, true, false, false]);
+}
+
+#[test]
+fn stepping_after_the_end_is_an_error() {
+    let mut env = CatEnv::new(EnvConfig::default()).unwrap();
+    env.reset(Some(0)).unwrap();
+    loop {
+        let s = env.step(&[0.0; ACT_DIM]).unwrap();
+        if s.terminated || s.truncated {
+            assert!(s.terminated, "a 2 m drop lands within 1.5 s");
+            break;
+        }
+    }
+    assert_eq!(env.step(&[0.0; ACT_DIM]), Err(EnvError::EpisodeOver));
+}
+
+#[test]
+fn vec_env_autoreset_keeps_the_final_observation_and_outcome() {
+    let mut v = VecEnv::new(robust(ActionMode::Normalized), 4, 2, 9).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let mut ended = 0;
+    for _ in 0..200 {
+        let actions: Vec<f32> = (0..4 * ACT_DIM)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        v.step(&actions).unwrap();
+        for i in 0..4 {
+            let done = v.terminated[i] || v.truncated[i];
+            assert_eq!(done, v.final_outcome[i].is_some());
+            if done {
+                ended += 1;
+                // The new episode starts at t = 0; the final observation is from the end.
+                assert_eq!(v.obs[i * OBS_DIM + 18], 0.0);
+                assert!(v.final_obs[i * OBS_DIM + 18] > 0.1);
+            }
+        }
+    }
+    assert!(ended >= 8, "{ended}");
+}
+
+#[test]
+fn vec_env_is_bit_for_bit_the_same_for_any_thread_count() {
+    let run = |threads: usize| {
+        let mut v = VecEnv::new(robust(ActionMode::Normalized), 6, threads, 1234).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let mut out = Vec::new();
+        for _ in 0..120 {
+            let actions: Vec<f32> = (0..6 * ACT_DIM)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect();
+            v.step(&actions).unwrap();
+            out.extend(v.obs.iter().map(|x| x.to_bits()));
+            out.extend(v.rewards.iter().map(|x| x.to_bits()));
+        }
+        out
+    };
+    assert_eq!(run(1), run(2));
+    assert_eq!(run(1), run(3));
+}
+
+#[test]
+fn vec_env_refuses_a_nan_before_any_environment_moves() {
+    let mut v = VecEnv::new(EnvConfig::default(), 3, 1, 0).unwrap();
+    let before = v.obs.clone();
+    let mut a = vec![0.0; 3 * ACT_DIM];
+    a[2 * ACT_DIM + 1] = f32::NAN;
+    assert!(matches!(
+        v.step(&a),
+        Err(EnvError::NonFiniteAction { index: 1, .. })
+    ));
+    assert_eq!(v.obs, before);
+}
+
+/// A million random control steps over the `robust` preset: no NaN anywhere,
+/// L conserved in flight.
+#[test]
+fn random_action_fuzz_robust_preset() {
+    let n = 16;
+    let steps_per_env = 62_500;
+    let mut v = VecEnv::new(robust(ActionMode::Normalized), n, 2, 99).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut actions = vec![0.0f32; n * ACT_DIM];
+    for k in 0..steps_per_env {
+        for a in actions.iter_mut() {
+            *a = rng.random_range(-1.3..1.3);
+        }
+        v.step(&actions).unwrap();
+        assert!(
+            v.obs.iter().all(|x| x.is_finite()),
+            "NaN in observations at step {k}"
+        );
+        assert!(
+            v.rewards.iter().all(|x| x.is_finite()),
+            "NaN in rewards at step {k}"
+        );
+        if k % 97 == 0 {
+            for e in v.envs() {
+                let f = e.flight();
+                let l0 = f.initial_angular_momentum();
+                let err = (f.angular_momentum_world() - l0).norm();
+                assert!(err < 1e-9 * (1.0 + l0.norm()), "|L - L0| = {err:e}");
+            }
+        }
+    }
+}
