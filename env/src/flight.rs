@@ -377,7 +377,8 @@ impl Flight {
                     start[j].after(accel[j], seg)
                 }
             });
-            self.shape = self.shape_at(&self.joints, &accel, 0.0);
+            // `self.shape` is the last step's end: the next phase's start
+            // recomputes it with the new accelerations.
         }
         self.touchdown.is_some()
     }

@@ -129,6 +129,7 @@ impl SepCmaEs {
     }
 
     /// Update from the candidates of the last `ask` and their costs.
+    #[allow(clippy::needless_range_loop)] // one index over several vectors reads like the paper's formulas
     pub fn tell(&mut self, candidates: &[Vec<f64>], costs: &[f64]) {
         let n = self.mean.len();
         let mut order: Vec<usize> = (0..candidates.len()).collect();

@@ -17,6 +17,8 @@ use std::path::Path;
 
 /// Swing angles of the β study, degrees.
 pub const BETAS_DEG: [f64; 10] = [0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0];
+/// The paper schedule's twist: 12.56 rad/s for 0.5 s, rad.
+pub const PAPER_TWIST_RAD: f64 = 12.56 * 0.5;
 /// Leg rates of the ω_L study, rad/s.
 pub const LEG_RATES: [f64; 4] = [8.0, 12.0, 16.0, 20.0];
 
@@ -125,7 +127,7 @@ fn csv_of(points: &[SweepPoint]) -> String {
             e.w1_j(),
             e.w2_j(),
             e.w7_j(),
-            eq16_flip_deg(p.beta_deg.to_radians(), 6.28)
+            eq16_flip_deg(p.beta_deg.to_radians(), PAPER_TWIST_RAD)
         );
     }
     s
@@ -160,7 +162,7 @@ pub fn run_sweep(model: &RobotModel, out: &Path, max_step_s: f64) -> anyhow::Res
     let pts = |f: &dyn Fn(f64) -> f64| -> Vec<(f64, f64)> {
         (0..=90).map(|d| (d as f64, f(d as f64))).collect()
     };
-    let twist_rad = 6.28;
+    let twist_rad = PAPER_TWIST_RAD;
     line_chart(
         &out.join("fig04_turning_rate.png"),
         "Turning rate vs swing angle (Fig. 4)",
@@ -401,7 +403,7 @@ fn summary_markdown(beta: &[SweepPoint], rate: &[SweepPoint], held: &[f64]) -> S
             p.beta_deg,
             p.summary.flip_deg,
             h,
-            eq16_flip_deg(p.beta_deg.to_radians(), 6.28),
+            eq16_flip_deg(p.beta_deg.to_radians(), PAPER_TWIST_RAD),
             p.summary.tilt_front_deg,
             en.total_j(),
             en.w1_j(),
@@ -488,7 +490,7 @@ fn summary_markdown(beta: &[SweepPoint], rate: &[SweepPoint], held: &[f64]) -> S
          The paper's ADAMS robot is the Section III design (resin parts and 52 g servos), not the Section II model, so its numbers are not expected here.",
         flip(b60),
         held[6],
-        eq16_flip_deg(60f64.to_radians(), 6.28)
+        eq16_flip_deg(60f64.to_radians(), PAPER_TWIST_RAD)
     );
     let _ = writeln!(
         s,
