@@ -1,11 +1,10 @@
 //! Physics tests of the exact flight dynamics: each would catch a wrong model.
 
-use cat_env::dynamics::{
-    MassProperties, ShapeFrame, ShapeMotion, BACK, FORE_LEGS, FRONT, HIND_LEGS,
-};
+use cat_env::dynamics::{MassProperties, FRONT};
 use cat_env::nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use cat_env::{Flight, FlightConfig, Release, RobotModel};
 use cat_policies::rollout::drive_table;
+use cat_policies::sweep::exact_half_inertias;
 use cat_policies::{fly_table, Ending, PaperSchedule, ServoTable};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -121,40 +120,12 @@ fn finite_difference_momentum_of_the_trajectory_is_zero() {
     }
 }
 
-/// Moment of inertia of a half (torso + legs) about a line through `point` along `axis`.
-fn half_inertia(
-    frame: &ShapeFrame,
-    mp: &MassProperties,
-    bodies: [usize; 2],
-    point: Vector3<f64>,
-    axis: Vector3<f64>,
-) -> f64 {
-    bodies
-        .iter()
-        .map(|&i| {
-            let b = &frame.bodies[i];
-            let r = b.com - point;
-            let perp = r - axis * axis.dot(&r);
-            axis.dot(&(b.inertia * axis)) + mp.mass[i] * perp.norm_squared()
-        })
-        .sum()
-}
-
 #[test]
 fn half_inertias_match_the_papers_eq_14_and_15() {
     let model = RobotModel::paper();
-    let mp = MassProperties::new(&model);
     for k in 0..=18 {
         let beta = (5.0 * k as f64).to_radians();
-        let frame = ShapeFrame::new(
-            &mp,
-            &ShapeMotion {
-                q: [beta, beta, 0.0, 60f64.to_radians(), 0.0],
-                ..Default::default()
-            },
-        );
-        let e_f = frame.bodies[FRONT].rot.column(0).into_owned();
-        let i_s = half_inertia(&frame, &mp, [FRONT, FORE_LEGS], Vector3::zeros(), e_f);
+        let (i_s, i_a) = exact_half_inertias(&model, beta);
         let eq14 = (1.6 * beta.cos().powi(2) + 2.8 * beta.cos() + 3.5) * 1e-3;
         let exact14 = (3.48 + 2.75 * beta.cos() + 1.64 * beta.cos().powi(2)) * 1e-3;
         assert!(
@@ -165,14 +136,6 @@ fn half_inertias_match_the_papers_eq_14_and_15() {
             (i_s - eq14).abs() < 1e-4,
             "I_s({k}) = {i_s} vs eq. (14) {eq14}"
         );
-        // I: the front half about the line through both halves' centres of mass.
-        let g = |a: usize, b: usize| {
-            (mp.mass[a] * frame.bodies[a].com + mp.mass[b] * frame.bodies[b].com)
-                / (mp.mass[a] + mp.mass[b])
-        };
-        let (g1, g2) = (g(FRONT, FORE_LEGS), g(BACK, HIND_LEGS));
-        let x_a = (g1 - g2).normalize();
-        let i_a = half_inertia(&frame, &mp, [FRONT, FORE_LEGS], g1, x_a);
         let c = (std::f64::consts::FRAC_PI_6 - beta).cos();
         let eq15 = (1.4 * c * c + 3.1 * c + 5.1) * 1e-3;
         assert!(

@@ -5,7 +5,7 @@ use anyhow::{bail, Context, Result};
 use cat_env::{Release, RobotModel};
 use cat_policies::report::EvalReport;
 use cat_policies::rollout::{fly_table, Ending};
-use cat_policies::search::{optimize_table, tune_paper, OptimizeConfig, TuneConfig};
+use cat_policies::search::{optimize_table, tune_paper, Found, OptimizeConfig, TuneConfig};
 use cat_policies::{PaperSchedule, ServoTable};
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
@@ -140,8 +140,43 @@ fn ending(free_fall: Option<f64>) -> Result<Ending> {
     }
 }
 
-fn main() -> Result<()> {
-    match Cli::parse().command {
+/// Print a search's best: the eval figures, whether it meets the bound, and
+/// (for tune-paper) its parameters.
+fn print_found<S>(
+    best: &Found<S>,
+    tilt: f64,
+    json: bool,
+    parameters: Option<serde_json::Value>,
+) -> Result<()> {
+    let report = EvalReport::from(&best.summary);
+    if json {
+        let mut v = serde_json::to_value(report)?;
+        if let Some(p) = parameters {
+            v["parameters"] = p;
+        }
+        v["feasible"] = best.feasible.into();
+        v["tilt_bound_deg"] = tilt.into();
+        v["evaluations"] = best.evaluations.into();
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        print!("{}", report.to_table());
+        println!(
+            "meets the {tilt} deg bound: {} ({} evaluations)",
+            best.feasible, best.evaluations
+        );
+    }
+    Ok(())
+}
+
+fn main() {
+    if let Err(e) = run(Cli::parse()) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
         Command::Eval {
             policy,
             beta,
@@ -194,21 +229,15 @@ fn main() -> Result<()> {
                 best.table.save(p)?;
                 eprintln!("wrote {}", p.display());
             }
-            if json {
-                let mut v = serde_json::to_value(EvalReport::from(&best.summary))?;
-                v["parameters"] = serde_json::to_value(best.schedule)?;
-                v["feasible"] = best.feasible.into();
-                v["tilt_bound_deg"] = tilt.into();
-                v["evaluations"] = best.evaluations.into();
-                println!("{}", serde_json::to_string_pretty(&v)?);
-            } else {
+            if !json {
                 println!("{:#?}", best.schedule);
-                print!("{}", EvalReport::from(&best.summary).to_table());
-                println!(
-                    "meets the {tilt} deg bound: {} ({} evaluations)",
-                    best.feasible, best.evaluations
-                );
             }
+            print_found(
+                &best,
+                tilt,
+                json,
+                Some(serde_json::to_value(best.schedule)?),
+            )?;
         }
         Command::Optimize {
             tilt,
@@ -246,20 +275,7 @@ fn main() -> Result<()> {
                 best.table.save(p)?;
                 eprintln!("wrote {}", p.display());
             }
-            let report = EvalReport::from(&best.summary);
-            if json {
-                let mut v = serde_json::to_value(report)?;
-                v["feasible"] = best.feasible.into();
-                v["tilt_bound_deg"] = tilt.into();
-                v["evaluations"] = best.evaluations.into();
-                println!("{}", serde_json::to_string_pretty(&v)?);
-            } else {
-                print!("{}", report.to_table());
-                println!(
-                    "meets the {tilt} deg bound: {} ({} evaluations)",
-                    best.feasible, best.evaluations
-                );
-            }
+            print_found(&best, tilt, json, None)?;
         }
     }
     Ok(())
