@@ -74,32 +74,19 @@ enum Command {
     },
     /// Search the paper's family of schedules for the cheapest successful landing.
     TunePaper {
-        /// Tilt bound for success, degrees (both halves).
-        #[arg(long, default_value_t = 1.0)]
-        tilt: f64,
         /// Independent restarts of the search.
         #[arg(long, default_value_t = 12)]
         restarts: usize,
         /// Evaluations per restart.
         #[arg(long, default_value_t = 1500)]
         evals: usize,
-        /// Random seed.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Write the best schedule as a servo table CSV.
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Print one JSON object (the eval figures plus the parameters).
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        search: SearchArgs,
         #[command(flatten)]
         common: Common,
     },
     /// CMA-ES on the open-loop table itself (a row per 20 ms), from the best tune-paper schedule.
     Optimize {
-        /// Tilt bound for success, degrees (both halves).
-        #[arg(long, default_value_t = 1.0)]
-        tilt: f64,
         /// Total release evaluations.
         #[arg(long, default_value_t = 60_000)]
         evals: usize,
@@ -109,16 +96,28 @@ enum Command {
         /// Row period of the table, s.
         #[arg(long, default_value_t = 0.02)]
         period: f64,
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Write the best table as CSV.
-        #[arg(long)]
-        out: Option<PathBuf>,
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        search: SearchArgs,
         #[command(flatten)]
         common: Common,
     },
+}
+
+/// What `tune-paper` and `optimize` share.
+#[derive(Args, Clone)]
+struct SearchArgs {
+    /// Tilt bound for success, degrees (both halves).
+    #[arg(long, default_value_t = 1.0)]
+    tilt: f64,
+    /// Random seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Write the best schedule as a servo table CSV.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print one JSON object (the eval figures, feasibility and, for tune-paper, the parameters).
+    #[arg(long)]
+    json: bool,
 }
 
 fn parse_policy(spec: &str, beta_deg: f64, leg_rate: f64) -> Result<ServoTable> {
@@ -208,12 +207,15 @@ fn run(cli: Cli) -> Result<()> {
             eprintln!("wrote {}", out.display());
         }
         Command::TunePaper {
-            tilt,
             restarts,
             evals,
-            seed,
-            out,
-            json,
+            search:
+                SearchArgs {
+                    tilt,
+                    seed,
+                    out,
+                    json,
+                },
             common,
         } => {
             let model = common.model()?;
@@ -240,13 +242,16 @@ fn run(cli: Cli) -> Result<()> {
             )?;
         }
         Command::Optimize {
-            tilt,
             evals,
             start,
             period,
-            seed,
-            out,
-            json,
+            search:
+                SearchArgs {
+                    tilt,
+                    seed,
+                    out,
+                    json,
+                },
             common,
         } => {
             let model = common.model()?;
