@@ -17,3 +17,8 @@ pub mod report;
 pub mod search;
 pub mod sweep;
 pub mod theory;
+pub mod evaluate;
+pub mod learned;
+
+pub use evaluate::Policy;
+pub use learned::LearnedPolicy;

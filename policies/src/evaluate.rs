@@ -1,0 +1,232 @@
+//! Evaluation rollouts: any policy, one release or many.
+//!
+//! Open-loop tables are flown exactly (a step boundary at every row, as
+//! [`crate::rollout`] does); closed-loop policies act at the environment's
+//! control rate through [`CatEnv`]. Either way the release (and, for the
+//! `robust` preset, the randomised robot) comes from [`CatEnv::reset`] with the
+//! episode's seed, so every policy sees the same releases.
+
+use crate::learned::LearnedPolicy;
+use crate::rollout::{fly_table, Ending};
+use crate::table::ServoTable;
+use cat_env::cat_env::{ACT_DIM, OBS_DIM};
+use cat_env::vec_env::derive_seed;
+use cat_env::{ActionMode, CatEnv, EnvConfig, FlightSummary, Randomization, RobotModel};
+use rayon::prelude::*;
+
+/// A policy: what the servos are told, given what the robot senses.
+pub trait Policy: Send + Sync {
+    /// Servo rates, rad/s at the servo side (order 2, 3, 5, 7, 9), for the control
+    /// step starting at time `t_s` with observation `obs` on robot `model`.
+    fn servo_rates(&self, t_s: f64, obs: &[f32; OBS_DIM], model: &RobotModel) -> [f64; ACT_DIM];
+    /// The open-loop table, if the policy is one (evaluated exactly).
+    fn as_table(&self) -> Option<&ServoTable> {
+        None
+    }
+}
+
+impl Policy for ServoTable {
+    fn servo_rates(&self, t_s: f64, _obs: &[f32; OBS_DIM], _model: &RobotModel) -> [f64; ACT_DIM] {
+        self.command_at(t_s)
+    }
+    fn as_table(&self) -> Option<&ServoTable> {
+        Some(self)
+    }
+}
+
+impl Policy for LearnedPolicy {
+    /// The mean action (deterministic), clipped to [−1, 1] and scaled to the rate limits.
+    fn servo_rates(&self, _t_s: f64, obs: &[f32; OBS_DIM], model: &RobotModel) -> [f64; ACT_DIM] {
+        let a = self.action_mean(obs);
+        std::array::from_fn(|j| (a[j] as f64).clamp(-1.0, 1.0) * model.servos.rate_limit_rad_s[j])
+    }
+}
+
+/// One point of an episode's trace.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TracePoint {
+    pub t_s: f64,
+    /// q2, q3, q5, q7, q9, rad.
+    pub joints_rad: [f64; 5],
+    /// Servo commands in force from `t_s`, rad/s servo side.
+    pub servo_rates: [f64; 5],
+}
+
+/// One evaluated release.
+#[derive(Debug, Clone)]
+pub struct Episode {
+    pub summary: FlightSummary,
+    pub trace: Vec<TracePoint>,
+}
+
+/// The environment config of a preset for evaluation.
+pub fn preset_config(preset: &str, model: RobotModel) -> anyhow::Result<EnvConfig> {
+    let randomization =
+        Randomization::preset(preset).ok_or_else(|| anyhow::anyhow!("unknown preset `{preset}`: use `paper` or `robust`"))?;
+    Ok(EnvConfig {
+        model,
+        randomization,
+        action_mode: ActionMode::ServoRates,
+        ..EnvConfig::default()
+    })
+}
+
+/// Run one release of `policy` in an environment of `cfg`, reset with `seed`.
+pub fn run_episode(policy: &dyn Policy, cfg: &EnvConfig, seed: u64, with_trace: bool) -> anyhow::Result<Episode> {
+    let mut env = CatEnv::new(*cfg)?;
+    let (mut obs, info) = env.reset(Some(seed))?;
+    if let Some(table) = policy.as_table() {
+        let ending = Ending::TouchDown {
+            max_time_s: cfg.max_time_s,
+        };
+        let (summary, _) = fly_table(&info.model, &info.release, table, ending, cfg.max_step_s)?;
+        let mut trace = Vec::new();
+        if with_trace {
+            // Sample the exact flight every 5 ms for plots.
+            let cfg_f = cat_env::FlightConfig {
+                max_step_s: cfg.max_step_s,
+                ..Default::default()
+            };
+            let mut f = cat_env::Flight::new(&info.model, &info.release, cfg_f)?;
+            let mut t = 0.0;
+            while f.touchdown().is_none() && t < summary.t_end_s {
+                trace.push(TracePoint {
+                    t_s: f.time_s(),
+                    joints_rad: f.joint_angles(),
+                    servo_rates: table.command_at(f.time_s()),
+                });
+                t += 0.005;
+                crate::rollout::drive_table(&mut f, table, t.min(summary.t_end_s))?;
+            }
+            trace.push(TracePoint {
+                t_s: f.time_s(),
+                joints_rad: f.joint_angles(),
+                servo_rates: table.command_at(f.time_s()),
+            });
+        }
+        return Ok(Episode { summary, trace });
+    }
+    let mut trace = Vec::new();
+    loop {
+        let t = env.flight().time_s();
+        let rates = policy.servo_rates(t, &obs, &info.model);
+        if with_trace {
+            trace.push(TracePoint {
+                t_s: t,
+                joints_rad: env.flight().joint_angles(),
+                servo_rates: rates,
+            });
+        }
+        let action: [f32; ACT_DIM] = std::array::from_fn(|j| rates[j] as f32);
+        let s = env.step(&action)?;
+        obs = s.obs;
+        if s.terminated || s.truncated {
+            break;
+        }
+    }
+    if with_trace {
+        trace.push(TracePoint {
+            t_s: env.flight().time_s(),
+            joints_rad: env.flight().joint_angles(),
+            servo_rates: [0.0; 5],
+        });
+    }
+    Ok(Episode {
+        summary: env.flight().summary(),
+        trace,
+    })
+}
+
+/// `n` releases of `policy` in parallel, the i-th reset with `derive_seed(seed, i)`.
+pub fn evaluate_many(policy: &dyn Policy, cfg: &EnvConfig, n: usize, seed: u64) -> anyhow::Result<Vec<FlightSummary>> {
+    (0..n)
+        .into_par_iter()
+        .map(|i| run_episode(policy, cfg, derive_seed(seed, i as u64), false).map(|e| e.summary))
+        .collect()
+}
+
+/// Distribution of one figure over episodes.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Distribution {
+    pub mean: f64,
+    pub p5: f64,
+    pub p95: f64,
+    /// The largest value (the worst, for tilts and energy).
+    pub max: f64,
+}
+
+impl Distribution {
+    pub fn of(values: &[f64]) -> Distribution {
+        let mut v = values.to_vec();
+        v.sort_by(f64::total_cmp);
+        let q = |p: f64| v[((p * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)];
+        Distribution {
+            mean: v.iter().sum::<f64>() / v.len() as f64,
+            p5: q(0.05),
+            p95: q(0.95),
+            max: *v.last().expect("at least one episode"),
+        }
+    }
+}
+
+/// Summary statistics of many episodes.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct EvalStats {
+    pub episodes: usize,
+    /// Fraction that are MODEL.md successes at the 10° bound.
+    pub success_rate: f64,
+    /// Fraction landing-ready at touch-down.
+    pub landing_ready_rate: f64,
+    pub flip_deg: Distribution,
+    pub tilt_front_deg: Distribution,
+    pub tilt_back_deg: Distribution,
+    pub energy_j: Distribution,
+    pub w1_j: Distribution,
+    pub w2_j: Distribution,
+    pub w7_j: Distribution,
+    pub touchdown_s: Distribution,
+}
+
+impl EvalStats {
+    pub fn of(s: &[FlightSummary]) -> EvalStats {
+        let d = |f: &dyn Fn(&FlightSummary) -> f64| Distribution::of(&s.iter().map(f).collect::<Vec<_>>());
+        let n = s.len() as f64;
+        EvalStats {
+            episodes: s.len(),
+            success_rate: s.iter().filter(|x| x.success(10.0)).count() as f64 / n,
+            landing_ready_rate: s.iter().filter(|x| x.landing_ready).count() as f64 / n,
+            flip_deg: d(&|x| x.flip_deg),
+            tilt_front_deg: d(&|x| x.tilt_front_deg),
+            tilt_back_deg: d(&|x| x.tilt_back_deg),
+            energy_j: d(&|x| x.energy.total_j()),
+            w1_j: d(&|x| x.energy.w1_j()),
+            w2_j: d(&|x| x.energy.w2_j()),
+            w7_j: d(&|x| x.energy.w7_j()),
+            touchdown_s: d(&|x| x.t_end_s),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::PaperSchedule;
+
+    #[test]
+    fn table_episode_on_the_paper_preset_is_the_exact_flight() {
+        let table = PaperSchedule::baseline().to_table().unwrap();
+        let cfg = preset_config("paper", RobotModel::paper()).unwrap();
+        let e = run_episode(&table, &cfg, 0, true).unwrap();
+        let (exact, _) = fly_table(&RobotModel::paper(), &cat_env::Release::paper(), &table, Ending::TouchDown { max_time_s: 1.5 }, cfg.max_step_s).unwrap();
+        assert_eq!(e.summary, exact);
+        assert!(e.trace.len() > 100);
+    }
+
+    #[test]
+    fn distribution_percentiles() {
+        let v: Vec<f64> = (0..=100).map(|x| x as f64).collect();
+        let d = Distribution::of(&v);
+        assert_eq!((d.p5, d.p95, d.max), (5.0, 95.0, 100.0));
+        assert!((d.mean - 50.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,414 @@
+//! Learned policies: the checkpoint format the trainer writes, and inference.
+//!
+//! A checkpoint is a folder holding
+//! * `policy.safetensors`: f32 tensors `actor.{k}.weight` (out × in),
+//!   `actor.{k}.bias`, `actor.log_std`, `critic.{k}.weight`, `critic.{k}.bias`;
+//! * `checkpoint.json`: [`CheckpointMeta`] (format tag, network shape,
+//!   observation normalisation, environment preset, robot model, hyperparameters);
+//! * optionally `optimizer.safetensors` (the trainer's Adam state, opaque here).
+//!
+//! A run folder keeps its checkpoints under `checkpoints/update-NNNNNN/`, each
+//! written whole under a temporary name and renamed into place; the file
+//! `checkpoints/latest` names the newest. A killed run leaves the last one whole.
+//!
+//! Inference runs on the host in f32: the same code the trainer uses to act
+//! while collecting, so evaluation and training see the same network.
+
+use cat_env::cat_env::{ACT_DIM, OBS_DIM};
+use cat_env::RobotModel;
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The format tag of checkpoints this code reads and writes.
+pub const CHECKPOINT_FORMAT: &str = "catrobot-ppo-v1";
+
+/// Why a checkpoint was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("{path}: {message}")]
+    Io { path: String, message: String },
+    #[error("{path}: not a catrobot checkpoint: {message}")]
+    Foreign { path: String, message: String },
+    #[error("{path}: corrupt checkpoint: {message}")]
+    Corrupt { path: String, message: String },
+}
+
+/// The JSON half of a checkpoint.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CheckpointMeta {
+    /// Always [`CHECKPOINT_FORMAT`].
+    pub format: String,
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    /// Hidden layer widths of actor and critic.
+    pub hidden: Vec<usize>,
+    /// Hidden activation: always "tanh".
+    pub activation: String,
+    /// Running observation mean and variance, and how many samples made them.
+    pub obs_mean: Vec<f64>,
+    pub obs_var: Vec<f64>,
+    pub obs_count: f64,
+    /// Normalised observations are clipped to ± this.
+    pub obs_clip: f64,
+    /// Environment preset the policy was trained on (`paper` or `robust`).
+    pub preset: String,
+    pub model: RobotModel,
+    pub control_hz: f64,
+    pub max_time_s: f64,
+    /// The trainer's hyperparameters, as it wrote them.
+    pub hyperparameters: serde_json::Value,
+    pub update: u64,
+    pub global_step: u64,
+    /// Anything else the trainer needs to resume (opaque here).
+    pub trainer_state: serde_json::Value,
+}
+
+/// A dense layer: `y = W x + b`, W row-major (out × in).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dense {
+    pub weight: Vec<f32>,
+    pub bias: Vec<f32>,
+    pub inputs: usize,
+    pub outputs: usize,
+}
+
+/// A multilayer perceptron with tanh on every hidden layer.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mlp {
+    pub layers: Vec<Dense>,
+}
+
+impl Mlp {
+    /// Forward pass of one input.
+    pub fn forward(&self, x: &[f32]) -> Vec<f32> {
+        let mut cur = x.to_vec();
+        let last = self.layers.len() - 1;
+        for (k, l) in self.layers.iter().enumerate() {
+            let mut next = l.bias.clone();
+            for (o, y) in next.iter_mut().enumerate() {
+                let row = &l.weight[o * l.inputs..(o + 1) * l.inputs];
+                *y += row.iter().zip(&cur).map(|(w, v)| w * v).sum::<f32>();
+                if k < last {
+                    *y = y.tanh();
+                }
+            }
+            cur = next;
+        }
+        cur
+    }
+}
+
+/// A learned actor-critic policy with its observation normalisation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LearnedPolicy {
+    pub meta: CheckpointMeta,
+    pub actor: Mlp,
+    /// State-independent log standard deviation of the Gaussian policy.
+    pub log_std: Vec<f32>,
+    pub critic: Mlp,
+}
+
+fn io_err(path: &Path, e: impl std::fmt::Display) -> CheckpointError {
+    CheckpointError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+impl LearnedPolicy {
+    /// Normalise an observation as during training.
+    pub fn normalize(&self, obs: &[f32]) -> Vec<f32> {
+        let m = &self.meta;
+        obs.iter()
+            .enumerate()
+            .map(|(i, &x)| {
+                let z = (x as f64 - m.obs_mean[i]) / (m.obs_var[i] + 1e-8).sqrt();
+                z.clamp(-m.obs_clip, m.obs_clip) as f32
+            })
+            .collect()
+    }
+
+    /// The mean action (normalised, not yet clipped to [−1, 1]).
+    pub fn action_mean(&self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
+        let a = self.actor.forward(&self.normalize(obs));
+        std::array::from_fn(|j| a[j])
+    }
+
+    /// The critic's value estimate.
+    pub fn value(&self, obs: &[f32; OBS_DIM]) -> f32 {
+        self.critic.forward(&self.normalize(obs))[0]
+    }
+
+    /// Tensors by name, in the layout of `policy.safetensors`.
+    pub fn tensors(&self) -> BTreeMap<String, (Vec<usize>, Vec<f32>)> {
+        let mut t = BTreeMap::new();
+        for (prefix, mlp) in [("actor", &self.actor), ("critic", &self.critic)] {
+            for (k, l) in mlp.layers.iter().enumerate() {
+                t.insert(format!("{prefix}.{k}.weight"), (vec![l.outputs, l.inputs], l.weight.clone()));
+                t.insert(format!("{prefix}.{k}.bias"), (vec![l.outputs], l.bias.clone()));
+            }
+        }
+        t.insert("actor.log_std".into(), (vec![self.log_std.len()], self.log_std.clone()));
+        t
+    }
+
+    /// Build from named tensors (as [`LearnedPolicy::tensors`] gives them).
+    pub fn from_tensors(
+        meta: CheckpointMeta,
+        tensors: &BTreeMap<String, (Vec<usize>, Vec<f32>)>,
+        path: &Path,
+    ) -> Result<Self, CheckpointError> {
+        let corrupt = |message: String| CheckpointError::Corrupt {
+            path: path.display().to_string(),
+            message,
+        };
+        let mut widths = vec![meta.obs_dim];
+        widths.extend(&meta.hidden);
+        let mlp = |prefix: &str, out: usize| -> Result<Mlp, CheckpointError> {
+            let mut w = widths.clone();
+            w.push(out);
+            let layers = w
+                .windows(2)
+                .enumerate()
+                .map(|(k, io)| {
+                    let get = |name: String, shape: Vec<usize>| -> Result<Vec<f32>, CheckpointError> {
+                        match tensors.get(&name) {
+                            Some((s, d)) if *s == shape => Ok(d.clone()),
+                            Some((s, _)) => Err(corrupt(format!("{name} has shape {s:?}, expected {shape:?}"))),
+                            None => Err(corrupt(format!("missing tensor {name}"))),
+                        }
+                    };
+                    Ok(Dense {
+                        weight: get(format!("{prefix}.{k}.weight"), vec![io[1], io[0]])?,
+                        bias: get(format!("{prefix}.{k}.bias"), vec![io[1]])?,
+                        inputs: io[0],
+                        outputs: io[1],
+                    })
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok(Mlp { layers })
+        };
+        let actor = mlp("actor", meta.act_dim)?;
+        let critic = mlp("critic", 1)?;
+        let log_std = match tensors.get("actor.log_std") {
+            Some((s, d)) if *s == vec![meta.act_dim] => d.clone(),
+            _ => return Err(corrupt("missing or misshapen actor.log_std".into())),
+        };
+        let all_finite = tensors.values().all(|(_, d)| d.iter().all(|x| x.is_finite()));
+        if !all_finite {
+            return Err(corrupt("non-finite weights".into()));
+        }
+        Ok(LearnedPolicy {
+            meta,
+            actor,
+            log_std,
+            critic,
+        })
+    }
+
+    /// Load a checkpoint folder, or a run folder (its latest checkpoint).
+    pub fn load(path: &Path) -> Result<Self, CheckpointError> {
+        let dir = resolve_checkpoint(path)?;
+        let meta_path = dir.join("checkpoint.json");
+        let text = std::fs::read_to_string(&meta_path).map_err(|e| io_err(&meta_path, e))?;
+        let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| CheckpointError::Corrupt {
+            path: meta_path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        if value.get("format").and_then(|f| f.as_str()) != Some(CHECKPOINT_FORMAT) {
+            return Err(CheckpointError::Foreign {
+                path: meta_path.display().to_string(),
+                message: format!("format is {:?}, expected {CHECKPOINT_FORMAT:?}", value.get("format")),
+            });
+        }
+        let meta: CheckpointMeta = serde_json::from_value(value).map_err(|e| CheckpointError::Corrupt {
+            path: meta_path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        if meta.obs_dim != OBS_DIM || meta.act_dim != ACT_DIM || meta.obs_mean.len() != OBS_DIM || meta.obs_var.len() != OBS_DIM {
+            return Err(CheckpointError::Foreign {
+                path: meta_path.display().to_string(),
+                message: format!(
+                    "observation/action sizes {}/{} do not match this environment's {OBS_DIM}/{ACT_DIM}",
+                    meta.obs_dim, meta.act_dim
+                ),
+            });
+        }
+        let weights_path = dir.join("policy.safetensors");
+        let tensors = read_safetensors(&weights_path)?;
+        Self::from_tensors(meta, &tensors, &weights_path)
+    }
+}
+
+/// Read every f32 tensor of a safetensors file.
+pub fn read_safetensors(path: &Path) -> Result<BTreeMap<String, (Vec<usize>, Vec<f32>)>, CheckpointError> {
+    let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
+    let st = SafeTensors::deserialize(&bytes).map_err(|e| CheckpointError::Corrupt {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    let mut out = BTreeMap::new();
+    for name in st.names() {
+        let t = st.tensor(name).map_err(|e| CheckpointError::Corrupt {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        if t.dtype() != Dtype::F32 {
+            return Err(CheckpointError::Corrupt {
+                path: path.display().to_string(),
+                message: format!("{name} is {:?}, expected F32", t.dtype()),
+            });
+        }
+        let data = t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        out.insert(name.to_string(), (t.shape().to_vec(), data));
+    }
+    Ok(out)
+}
+
+/// Serialise named f32 tensors as safetensors bytes.
+pub fn safetensors_bytes(tensors: &BTreeMap<String, (Vec<usize>, Vec<f32>)>) -> Result<Vec<u8>, CheckpointError> {
+    let raw: Vec<(String, Vec<usize>, Vec<u8>)> = tensors
+        .iter()
+        .map(|(n, (s, d))| (n.clone(), s.clone(), d.iter().flat_map(|x| x.to_le_bytes()).collect()))
+        .collect();
+    let views: Vec<(String, TensorView)> = raw
+        .iter()
+        .map(|(n, s, b)| Ok((n.clone(), TensorView::new(Dtype::F32, s.clone(), b)?)))
+        .collect::<Result<_, safetensors::SafeTensorError>>()
+        .map_err(|e| CheckpointError::Corrupt {
+            path: "<memory>".into(),
+            message: e.to_string(),
+        })?;
+    safetensors::serialize(views, None).map_err(|e| CheckpointError::Corrupt {
+        path: "<memory>".into(),
+        message: e.to_string(),
+    })
+}
+
+/// The checkpoint folder a path names: itself if it holds `checkpoint.json`,
+/// else the run folder's `checkpoints/latest`.
+pub fn resolve_checkpoint(path: &Path) -> Result<PathBuf, CheckpointError> {
+    if path.join("checkpoint.json").is_file() {
+        return Ok(path.to_path_buf());
+    }
+    let latest = path.join("checkpoints").join("latest");
+    match std::fs::read_to_string(&latest) {
+        Ok(name) => {
+            let dir = path.join("checkpoints").join(name.trim());
+            if dir.join("checkpoint.json").is_file() {
+                Ok(dir)
+            } else {
+                Err(CheckpointError::Corrupt {
+                    path: latest.display().to_string(),
+                    message: format!("names {}, which holds no checkpoint.json", dir.display()),
+                })
+            }
+        }
+        Err(_) if !path.exists() => Err(io_err(path, "no such folder")),
+        Err(_) => Err(CheckpointError::Foreign {
+            path: path.display().to_string(),
+            message: "neither a checkpoint (checkpoint.json) nor a run folder (checkpoints/latest)".into(),
+        }),
+    }
+}
+
+/// Write a checkpoint folder whole: files into a temporary folder beside the
+/// target, then one rename. `extra` files (e.g. the optimiser state) go with it.
+pub fn write_checkpoint_dir(
+    target: &Path,
+    policy: &LearnedPolicy,
+    extra: &[(&str, Vec<u8>)],
+) -> Result<(), CheckpointError> {
+    let parent = target.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent).map_err(|e| io_err(parent, e))?;
+    let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(|e| io_err(&tmp, e))?;
+    }
+    std::fs::create_dir_all(&tmp).map_err(|e| io_err(&tmp, e))?;
+    let write = |file: &str, bytes: &[u8]| -> Result<(), CheckpointError> {
+        let p = tmp.join(file);
+        crate::io::write_atomic(&p, bytes).map_err(|e| io_err(&p, e))
+    };
+    write("policy.safetensors", &safetensors_bytes(&policy.tensors())?)?;
+    for (file, bytes) in extra {
+        write(file, bytes)?;
+    }
+    let json = serde_json::to_vec_pretty(&policy.meta).map_err(|e| io_err(target, e))?;
+    write("checkpoint.json", &json)?;
+    if target.exists() {
+        std::fs::remove_dir_all(target).map_err(|e| io_err(target, e))?;
+    }
+    std::fs::rename(&tmp, target).map_err(|e| io_err(target, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    pub(crate) fn tiny_policy() -> LearnedPolicy {
+        let dense = |i: usize, o: usize, s: f32| Dense {
+            weight: (0..i * o).map(|k| s * ((k % 7) as f32 - 3.0) / 10.0).collect(),
+            bias: (0..o).map(|k| k as f32 / 100.0).collect(),
+            inputs: i,
+            outputs: o,
+        };
+        LearnedPolicy {
+            meta: CheckpointMeta {
+                format: CHECKPOINT_FORMAT.into(),
+                obs_dim: OBS_DIM,
+                act_dim: ACT_DIM,
+                hidden: vec![8, 8],
+                activation: "tanh".into(),
+                obs_mean: vec![0.1; OBS_DIM],
+                obs_var: vec![2.0; OBS_DIM],
+                obs_count: 10.0,
+                obs_clip: 10.0,
+                preset: "paper".into(),
+                model: RobotModel::paper(),
+                control_hz: 50.0,
+                max_time_s: 1.5,
+                hyperparameters: serde_json::json!({}),
+                update: 3,
+                global_step: 300,
+                trainer_state: serde_json::json!({}),
+            },
+            actor: Mlp {
+                layers: vec![dense(OBS_DIM, 8, 1.0), dense(8, 8, -1.0), dense(8, ACT_DIM, 0.5)],
+            },
+            log_std: vec![-0.5; ACT_DIM],
+            critic: Mlp {
+                layers: vec![dense(OBS_DIM, 8, 0.3), dense(8, 8, 1.0), dense(8, 1, 1.0)],
+            },
+        }
+    }
+
+    #[test]
+    fn checkpoint_round_trip_and_refusals() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = tiny_policy();
+        let run = dir.path().join("run");
+        let ck = run.join("checkpoints").join("update-000003");
+        write_checkpoint_dir(&ck, &p, &[]).unwrap();
+        crate::io::write_atomic(&run.join("checkpoints").join("latest"), b"update-000003").unwrap();
+        let back = LearnedPolicy::load(&run).unwrap();
+        assert_eq!(back, p);
+        let obs = [0.3f32; OBS_DIM];
+        assert_eq!(back.action_mean(&obs), p.action_mean(&obs));
+        // Foreign format.
+        let mut meta = p.meta.clone();
+        meta.format = "something-else".into();
+        std::fs::write(ck.join("checkpoint.json"), serde_json::to_vec(&meta).unwrap()).unwrap();
+        assert!(matches!(LearnedPolicy::load(&ck), Err(CheckpointError::Foreign { .. })));
+        // Corrupt weights.
+        std::fs::write(ck.join("checkpoint.json"), serde_json::to_vec(&p.meta).unwrap()).unwrap();
+        std::fs::write(ck.join("policy.safetensors"), b"garbage").unwrap();
+        assert!(matches!(LearnedPolicy::load(&ck), Err(CheckpointError::Corrupt { .. })));
+        // Not a run at all.
+        assert!(LearnedPolicy::load(dir.path()).is_err());
+    }
+}

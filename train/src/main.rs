@@ -1,0 +1,140 @@
+//! `train`: PPO on the cat robot. `cargo run -p train -- --envs 2` trains on
+//! the `paper` preset with the defaults, writes TensorBoard logs and
+//! checkpoints under `runs/<timestamp>`, and ends with a verdict (`report.md`).
+
+use anyhow::{Context, Result};
+use cat_env::RobotModel;
+use cat_train::ppo::{PpoConfig, Trainer};
+use cat_train::report::write_report;
+use cat_train::run::{resume, save_checkpoint, EpisodeMeans, RunLog};
+use clap::Parser;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(name = "train", version, about = "PPO for the free-falling cat robot")]
+struct Cli {
+    /// Parallel environments.
+    #[arg(long, default_value_t = 2)]
+    envs: usize,
+    /// Worker threads for the environments (default: one per core).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Random seed: with the same --envs, the same final weights bit for bit.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Release preset: `paper` (MODEL.md's exact drop) or `robust` (randomised).
+    #[arg(long, default_value = "paper")]
+    preset: String,
+    /// Run folder (default: runs/<timestamp>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue the run in this folder from its latest checkpoint.
+    #[arg(long, conflicts_with = "out")]
+    resume: Option<PathBuf>,
+    /// Save a checkpoint every this many updates (and at the end).
+    #[arg(long, default_value_t = 10)]
+    checkpoint_every: u64,
+    /// Releases of the `robust` preset in the final evaluation.
+    #[arg(long, default_value_t = 1000)]
+    eval_episodes: usize,
+    /// Robot model TOML (default: the paper robot).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// No progress bar (for logs).
+    #[arg(long)]
+    quiet: bool,
+    #[command(flatten)]
+    ppo: PpoConfig,
+}
+
+fn main() {
+    if let Err(e) = run(Cli::parse()) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    // candle gets one thread (at PPO sizes more are slower), the envs their own pool.
+    std::env::set_var("RAYON_NUM_THREADS", "1");
+    let _ = rayon::ThreadPoolBuilder::new().num_threads(1).build_global();
+    let threads = cli.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let (mut trainer, dir) = match &cli.resume {
+        Some(dir) => (resume(dir, threads)?, dir.clone()),
+        None => {
+            let model = match &cli.model {
+                Some(p) => RobotModel::load(p)?,
+                None => RobotModel::paper(),
+            };
+            let dir = cli
+                .out
+                .clone()
+                .unwrap_or_else(|| PathBuf::from("runs").join(chrono::Local::now().format("%Y%m%d-%H%M%S").to_string()));
+            anyhow::ensure!(
+                !dir.join("checkpoints").exists(),
+                "{} already holds a run: use --resume {} or another --out",
+                dir.display(),
+                dir.display()
+            );
+            std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+            (Trainer::new(cli.ppo.clone(), &cli.preset, model, cli.envs, threads, cli.seed)?, dir)
+        }
+    };
+    let total = trainer.num_updates();
+    eprintln!(
+        "training on `{}` with {} envs, {} updates of {} steps, into {}",
+        trainer.preset,
+        trainer.envs.num_envs(),
+        total,
+        trainer.envs.num_envs() * trainer.cfg.num_steps,
+        dir.display()
+    );
+    let mut log = RunLog::open(&dir)?;
+    let bar = if cli.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(trainer.cfg.total_steps)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps {per_sec} | {msg}").expect("valid template"),
+    );
+    bar.set_position(trainer.global_step);
+    let started = Instant::now();
+    let start_step = trainer.global_step;
+    while trainer.update < total {
+        let t0 = Instant::now();
+        let (rollout, upd) = trainer.iterate()?;
+        let batch = (trainer.envs.num_envs() * trainer.cfg.num_steps) as f64;
+        let sps = batch / t0.elapsed().as_secs_f64();
+        let means = EpisodeMeans::of(&rollout.episodes);
+        log.update(&trainer, &means, &upd, sps)?;
+        bar.set_position(trainer.global_step);
+        if means.count > 0 {
+            bar.set_message(format!(
+                "return {:.2} flip {:.1}° tilt {:.2}°/{:.2}° E {:.3} J success {:.0}%",
+                means.ret,
+                means.flip,
+                means.tilt_front,
+                means.tilt_back,
+                means.energy,
+                100.0 * means.success
+            ));
+        }
+        if trainer.update % cli.checkpoint_every == 0 || trainer.update == total {
+            save_checkpoint(&trainer, &dir)?;
+        }
+    }
+    bar.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    eprintln!(
+        "trained {} steps in {:.1} s ({:.0} steps/s)",
+        trainer.global_step - start_step,
+        wall,
+        (trainer.global_step - start_step) as f64 / wall.max(1e-9)
+    );
+    drop(log);
+    let report = write_report(&trainer.policy()?, &dir, cli.eval_episodes, wall)?;
+    println!("{report}");
+    Ok(())
+}

@@ -1,0 +1,557 @@
+//! PPO with a clipped surrogate, for the cat robot, in one file.
+//!
+//! The model is CleanRL's `ppo_continuous_action.py`:
+//! * actor and critic MLPs (64-64 tanh), orthogonal init;
+//! * a diagonal Gaussian with a state-independent log-std;
+//! * GAE(γ, λ), advantages normalised per minibatch;
+//! * the clipped surrogate, a **clipped** value loss, an entropy bonus;
+//! * global gradient-norm clipping, Adam with a linearly annealed learning rate;
+//! * running observation normalisation and reward scaling (saved with the policy);
+//! * time-limit truncation bootstrapped (γ V(final obs) added), not treated as terminal.
+//!
+//! Rollouts act on the host through [`cat_policies::LearnedPolicy`], the same
+//! inference `policies eval` uses; candle (one thread) does the learning. Every
+//! random number comes from one seeded ChaCha8 stream, so a seed and `--envs`
+//! fix the final weights bit for bit.
+
+use anyhow::{Context, Result};
+use candle_core::{Device, Tensor, Var, D};
+use cat_env::cat_env::{ACT_DIM, OBS_DIM};
+use cat_env::{ActionMode, EnvConfig, Randomization, RobotModel, VecEnv};
+use cat_policies::learned::{CheckpointMeta, LearnedPolicy, CHECKPOINT_FORMAT};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// Every hyperparameter, its default, and why.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, clap::Args)]
+pub struct PpoConfig {
+    /// Environment steps in all. 600k: enough for the `paper` preset to land within 1°.
+    #[arg(long, default_value_t = 600_000)]
+    pub total_steps: u64,
+    /// Control steps per environment per rollout. 256: about 8 whole episodes (~31 steps) per env.
+    #[arg(long, default_value_t = 256)]
+    pub num_steps: usize,
+    /// Adam learning rate. 3e-4: CleanRL's default for continuous control.
+    #[arg(long, default_value_t = 3e-4)]
+    pub learning_rate: f64,
+    /// Anneal the learning rate linearly to 0. Stabilises the last updates.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    pub anneal_lr: bool,
+    /// Discount. 0.995: episodes are ~31 steps and the reward comes at touch-down.
+    #[arg(long, default_value_t = 0.995)]
+    pub gamma: f64,
+    /// GAE λ. 0.95: CleanRL's default.
+    #[arg(long, default_value_t = 0.95)]
+    pub gae_lambda: f64,
+    /// Minibatches per epoch. 8: minibatches of a few hundred keep candle's per-op cost small.
+    #[arg(long, default_value_t = 8)]
+    pub num_minibatches: usize,
+    /// Epochs over each rollout. 10: CleanRL's default.
+    #[arg(long, default_value_t = 10)]
+    pub update_epochs: usize,
+    /// Surrogate clipping. 0.2: the PPO paper's.
+    #[arg(long, default_value_t = 0.2)]
+    pub clip_coef: f64,
+    /// Entropy bonus. 0: the Gaussian's std is learned; the target is a precise landing.
+    #[arg(long, default_value_t = 0.0)]
+    pub ent_coef: f64,
+    /// Value loss weight. 0.5: CleanRL's default.
+    #[arg(long, default_value_t = 0.5)]
+    pub vf_coef: f64,
+    /// Global gradient-norm bound. 0.5: CleanRL's default.
+    #[arg(long, default_value_t = 0.5)]
+    pub max_grad_norm: f64,
+    /// Stop an update's epochs early past this approximate KL (0: never).
+    #[arg(long, default_value_t = 0.0)]
+    pub target_kl: f64,
+    /// Width of each of the two hidden layers. 64: CleanRL's default.
+    #[arg(long, default_value_t = 64)]
+    pub hidden: usize,
+    /// Initial log-std of the Gaussian. −0.5: explores ±60 % of the servo range at first.
+    #[arg(long, default_value_t = -0.5)]
+    pub init_log_std: f64,
+    /// Clip of normalised observations and scaled rewards. 10: CleanRL's wrappers'.
+    #[arg(long, default_value_t = 10.0)]
+    pub obs_clip: f64,
+    /// Adam ε. 1e-5: CleanRL's.
+    #[arg(long, default_value_t = 1e-5)]
+    pub adam_eps: f64,
+}
+
+impl Default for PpoConfig {
+    /// The defaults declared on the fields (one place for each value).
+    fn default() -> Self {
+        #[derive(clap::Parser)]
+        struct Defaults {
+            #[command(flatten)]
+            cfg: PpoConfig,
+        }
+        <Defaults as clap::Parser>::parse_from(["ppo"]).cfg
+    }
+}
+
+/// Running mean and variance (Chan et al.), as Gymnasium's normalisation wrappers keep them.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct RunningMeanStd {
+    pub mean: Vec<f64>,
+    pub var: Vec<f64>,
+    pub count: f64,
+}
+
+impl RunningMeanStd {
+    pub fn new(n: usize) -> Self {
+        RunningMeanStd {
+            mean: vec![0.0; n],
+            var: vec![1.0; n],
+            count: 1e-4,
+        }
+    }
+    /// Update with a batch of rows of width `mean.len()`.
+    pub fn update(&mut self, batch: &[f32]) {
+        let n = self.mean.len();
+        let rows = batch.len() / n;
+        if rows == 0 {
+            return;
+        }
+        for i in 0..n {
+            let col = (0..rows).map(|r| batch[r * n + i] as f64);
+            let bm = col.clone().sum::<f64>() / rows as f64;
+            let bv = col.map(|x| (x - bm) * (x - bm)).sum::<f64>() / rows as f64;
+            let tot = self.count + rows as f64;
+            let delta = bm - self.mean[i];
+            let m2 = self.var[i] * self.count + bv * rows as f64 + delta * delta * self.count * rows as f64 / tot;
+            self.mean[i] += delta * rows as f64 / tot;
+            self.var[i] = m2 / tot;
+        }
+        self.count += rows as f64;
+    }
+}
+
+/// The networks as candle variables, in one fixed (sorted) order.
+pub struct Net {
+    pub names: Vec<String>,
+    pub vars: Vec<Var>,
+    pub hidden: usize,
+}
+
+/// Orthogonal matrix (rows × cols) scaled by `gain`, from a seeded Gaussian (QR).
+fn orthogonal(rows: usize, cols: usize, gain: f64, rng: &mut ChaCha8Rng) -> Vec<f32> {
+    use cat_env::nalgebra::DMatrix;
+    let (r, c) = (rows.max(cols), rows.min(cols));
+    let a = DMatrix::<f64>::from_fn(r, c, |_, _| StandardNormal.sample(rng));
+    let qr = a.qr();
+    let (mut q, rr) = (qr.q(), qr.r());
+    for j in 0..c {
+        if rr[(j, j)] < 0.0 {
+            q.column_mut(j).neg_mut();
+        }
+    }
+    let m = if rows >= cols { q } else { q.transpose() };
+    (0..rows).flat_map(|i| (0..cols).map(move |j| (i, j))).map(|(i, j)| (gain * m[(i, j)]) as f32).collect()
+}
+
+impl Net {
+    /// Fresh networks: orthogonal weights (gain √2 hidden, 0.01 actor head, 1 critic head), zero biases.
+    pub fn new(cfg: &PpoConfig, rng: &mut ChaCha8Rng) -> Result<Self> {
+        let h = cfg.hidden;
+        let mut t: BTreeMap<String, (Vec<usize>, Vec<f32>)> = BTreeMap::new();
+        for (prefix, out, head_gain) in [("actor", ACT_DIM, 0.01), ("critic", 1, 1.0)] {
+            let dims = [(OBS_DIM, h, 2f64.sqrt()), (h, h, 2f64.sqrt()), (h, out, head_gain)];
+            for (k, (i, o, g)) in dims.into_iter().enumerate() {
+                t.insert(format!("{prefix}.{k}.weight"), (vec![o, i], orthogonal(o, i, g, rng)));
+                t.insert(format!("{prefix}.{k}.bias"), (vec![o], vec![0.0; o]));
+            }
+        }
+        t.insert("actor.log_std".into(), (vec![ACT_DIM], vec![cfg.init_log_std as f32; ACT_DIM]));
+        Self::from_tensors(&t, h)
+    }
+
+    pub fn from_tensors(t: &BTreeMap<String, (Vec<usize>, Vec<f32>)>, hidden: usize) -> Result<Self> {
+        let mut names = Vec::new();
+        let mut vars = Vec::new();
+        for (name, (shape, data)) in t {
+            names.push(name.clone());
+            vars.push(Var::from_tensor(&Tensor::from_vec(data.clone(), shape.as_slice(), &Device::Cpu)?)?);
+        }
+        Ok(Net { names, vars, hidden })
+    }
+
+    fn var(&self, name: &str) -> &Tensor {
+        let i = self.names.binary_search_by(|n| n.as_str().cmp(name)).expect("known parameter name");
+        self.vars[i].as_tensor()
+    }
+
+    /// tanh as 2σ(2x) − 1: equal to 1e-7 and 3.5–4× faster than candle's scalar tanh.
+    fn tanh(x: &Tensor) -> Result<Tensor> {
+        Ok(candle_nn::ops::sigmoid(&x.affine(2.0, 0.0)?)?.affine(2.0, -1.0)?)
+    }
+
+    fn mlp(&self, prefix: &str, x: &Tensor) -> Result<Tensor> {
+        let mut h = x.clone();
+        for k in 0..3 {
+            let w = self.var(&format!("{prefix}.{k}.weight"));
+            let b = self.var(&format!("{prefix}.{k}.bias"));
+            h = h.matmul(&w.t()?)?.broadcast_add(b)?;
+            if k < 2 {
+                h = Self::tanh(&h)?;
+            }
+        }
+        Ok(h)
+    }
+
+    /// Named f32 tensors (the layout of `policy.safetensors`).
+    pub fn tensors(&self) -> Result<BTreeMap<String, (Vec<usize>, Vec<f32>)>> {
+        let mut t = BTreeMap::new();
+        for (n, v) in self.names.iter().zip(&self.vars) {
+            let x = v.as_tensor();
+            t.insert(n.clone(), (x.dims().to_vec(), x.flatten_all()?.to_vec1::<f32>()?));
+        }
+        Ok(t)
+    }
+}
+
+/// Adam whose moments we own (candle-nn's are private), so they can be checkpointed.
+pub struct Adam {
+    pub m: Vec<Tensor>,
+    pub v: Vec<Tensor>,
+    pub step: u64,
+    pub eps: f64,
+}
+
+impl Adam {
+    const BETA1: f64 = 0.9;
+    const BETA2: f64 = 0.999;
+
+    pub fn new(net: &Net, eps: f64) -> Result<Self> {
+        let zeros = |v: &Var| v.as_tensor().zeros_like();
+        Ok(Adam {
+            m: net.vars.iter().map(zeros).collect::<candle_core::Result<_>>()?,
+            v: net.vars.iter().map(zeros).collect::<candle_core::Result<_>>()?,
+            step: 0,
+            eps,
+        })
+    }
+
+    /// One step with gradients `grads` (already clipped), learning rate `lr`.
+    pub fn step(&mut self, net: &Net, grads: &[Tensor], lr: f64) -> Result<()> {
+        self.step += 1;
+        let bc1 = 1.0 - Self::BETA1.powi(self.step as i32);
+        let bc2 = 1.0 - Self::BETA2.powi(self.step as i32);
+        for (i, (var, g)) in net.vars.iter().zip(grads).enumerate() {
+            self.m[i] = ((&self.m[i] * Self::BETA1)? + (g * (1.0 - Self::BETA1))?)?;
+            self.v[i] = ((&self.v[i] * Self::BETA2)? + (g.sqr()? * (1.0 - Self::BETA2))?)?;
+            let m_hat = (&self.m[i] / bc1)?;
+            let v_hat = (&self.v[i] / bc2)?;
+            let update = (m_hat / (v_hat.sqrt()? + self.eps)?)?;
+            var.set(&(var.as_tensor() - (update * lr)?)?)?;
+        }
+        Ok(())
+    }
+}
+
+/// What one update measured.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct UpdateStats {
+    pub policy_loss: f64,
+    pub value_loss: f64,
+    pub entropy: f64,
+    pub approx_kl: f64,
+    pub clip_fraction: f64,
+    pub explained_variance: f64,
+    pub learning_rate: f64,
+}
+
+/// Episodes that ended during a rollout.
+#[derive(Debug, Clone, Default)]
+pub struct RolloutStats {
+    pub episodes: Vec<cat_env::EpisodeOutcome>,
+}
+
+/// Everything a trainer holds between updates (what a checkpoint saves).
+pub struct Trainer {
+    pub cfg: PpoConfig,
+    pub env_cfg: EnvConfig,
+    pub preset: String,
+    pub envs: VecEnv,
+    pub net: Net,
+    pub adam: Adam,
+    pub obs_rms: RunningMeanStd,
+    /// Running variance of the discounted return, for reward scaling.
+    pub ret_rms: RunningMeanStd,
+    /// Each env's running discounted return.
+    pub ret_acc: Vec<f64>,
+    pub rng: ChaCha8Rng,
+    pub global_step: u64,
+    pub update: u64,
+    pub seed: u64,
+}
+
+/// The environment config of a training preset.
+pub fn env_config(preset: &str, model: RobotModel) -> Result<EnvConfig> {
+    let randomization = Randomization::preset(preset).with_context(|| format!("unknown preset `{preset}`: use paper or robust"))?;
+    Ok(EnvConfig {
+        model,
+        randomization,
+        action_mode: ActionMode::Normalized,
+        ..EnvConfig::default()
+    })
+}
+
+impl Trainer {
+    /// A fresh trainer: `n_envs` environments of `preset` on `threads` threads.
+    pub fn new(cfg: PpoConfig, preset: &str, model: RobotModel, n_envs: usize, threads: usize, seed: u64) -> Result<Self> {
+        anyhow::ensure!(n_envs >= 1, "--envs must be at least 1");
+        anyhow::ensure!(cfg.num_steps >= 1 && cfg.num_minibatches >= 1, "num-steps and num-minibatches must be >= 1");
+        anyhow::ensure!(
+            n_envs * cfg.num_steps >= cfg.num_minibatches,
+            "a rollout of {} steps cannot make {} minibatches",
+            n_envs * cfg.num_steps,
+            cfg.num_minibatches
+        );
+        let env_cfg = env_config(preset, model)?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let net = Net::new(&cfg, &mut rng)?;
+        let adam = Adam::new(&net, cfg.adam_eps)?;
+        let envs = VecEnv::new(env_cfg, n_envs, threads, rng.random())?;
+        Ok(Trainer {
+            env_cfg,
+            preset: preset.to_string(),
+            envs,
+            adam,
+            net,
+            obs_rms: RunningMeanStd::new(OBS_DIM),
+            ret_rms: RunningMeanStd::new(1),
+            ret_acc: vec![0.0; n_envs],
+            rng,
+            global_step: 0,
+            update: 0,
+            seed,
+            cfg,
+        })
+    }
+
+    /// Updates in the whole run.
+    pub fn num_updates(&self) -> u64 {
+        let batch = (self.envs.num_envs() * self.cfg.num_steps) as u64;
+        self.cfg.total_steps.div_ceil(batch)
+    }
+
+    /// The current policy with its normalisation, for acting and saving.
+    pub fn policy(&self) -> Result<LearnedPolicy> {
+        let meta = CheckpointMeta {
+            format: CHECKPOINT_FORMAT.into(),
+            obs_dim: OBS_DIM,
+            act_dim: ACT_DIM,
+            hidden: vec![self.cfg.hidden, self.cfg.hidden],
+            activation: "tanh".into(),
+            obs_mean: self.obs_rms.mean.clone(),
+            obs_var: self.obs_rms.var.clone(),
+            obs_count: self.obs_rms.count,
+            obs_clip: self.cfg.obs_clip,
+            preset: self.preset.clone(),
+            model: self.env_cfg.model,
+            control_hz: self.env_cfg.control_hz,
+            max_time_s: self.env_cfg.max_time_s,
+            hyperparameters: serde_json::to_value(&self.cfg)?,
+            update: self.update,
+            global_step: self.global_step,
+            trainer_state: serde_json::json!({
+                "seed": self.seed,
+                "num_envs": self.envs.num_envs(),
+                "ret_rms": self.ret_rms,
+                "ret_acc": self.ret_acc,
+                "adam_step": self.adam.step,
+            }),
+        };
+        Ok(LearnedPolicy::from_tensors(meta, &self.net.tensors()?, std::path::Path::new("<trainer>"))?)
+    }
+
+    /// One rollout and one learning phase. Returns the episodes that ended and the update's losses.
+    pub fn iterate(&mut self) -> Result<(RolloutStats, UpdateStats)> {
+        let (n, t_len) = (self.envs.num_envs(), self.cfg.num_steps);
+        let batch = n * t_len;
+        let mut obs_buf = vec![0f32; batch * OBS_DIM];
+        let mut act_buf = vec![0f32; batch * ACT_DIM];
+        let mut logp_buf = vec![0f32; batch];
+        let mut rew_buf = vec![0f32; batch];
+        let mut done_buf = vec![0f32; batch];
+        let mut val_buf = vec![0f32; batch];
+        let mut stats = RolloutStats::default();
+        let mut actions = vec![0f32; n * ACT_DIM];
+        let log_2pi = (2.0 * std::f64::consts::PI).ln() as f32;
+        // The weights do not change during a rollout; the normalisation does.
+        let mut policy = self.policy()?;
+        for step in 0..t_len {
+            // Normalisation is updated with what the policy is about to see.
+            self.obs_rms.update(&self.envs.obs);
+            policy.meta.obs_mean.clone_from(&self.obs_rms.mean);
+            policy.meta.obs_var.clone_from(&self.obs_rms.var);
+            let std: Vec<f32> = policy.log_std.iter().map(|l| l.exp()).collect();
+            for i in 0..n {
+                let o: &[f32; OBS_DIM] = self.envs.obs[i * OBS_DIM..(i + 1) * OBS_DIM].try_into()?;
+                let z = policy.normalize(o);
+                let mean = policy.actor.forward(&z);
+                let row = step * n + i;
+                obs_buf[row * OBS_DIM..(row + 1) * OBS_DIM].copy_from_slice(&z);
+                val_buf[row] = policy.critic.forward(&z)[0];
+                let mut lp = 0.0;
+                for j in 0..ACT_DIM {
+                    let e: f32 = StandardNormal.sample(&mut self.rng);
+                    let a = mean[j] + std[j] * e;
+                    act_buf[row * ACT_DIM + j] = a;
+                    actions[i * ACT_DIM + j] = a.clamp(-1.0, 1.0);
+                    lp += -0.5 * e * e - policy.log_std[j] - 0.5 * log_2pi;
+                }
+                logp_buf[row] = lp;
+            }
+            self.envs.step(&actions)?;
+            self.global_step += n as u64;
+            for i in 0..n {
+                let row = step * n + i;
+                let mut r = self.envs.rewards[i] as f64;
+                if self.envs.truncated[i] {
+                    // Bootstrap through the time limit: the episode would have gone on.
+                    let fo: &[f32; OBS_DIM] = self.envs.final_obs[i * OBS_DIM..(i + 1) * OBS_DIM].try_into()?;
+                    r += self.cfg.gamma * (policy.value(fo) as f64) * self.reward_scale();
+                }
+                let done = self.envs.terminated[i] || self.envs.truncated[i];
+                // Reward scaling by the running std of the discounted return.
+                self.ret_acc[i] = self.ret_acc[i] * self.cfg.gamma + r;
+                self.ret_rms.update(&[self.ret_acc[i] as f32]);
+                if done {
+                    self.ret_acc[i] = 0.0;
+                }
+                rew_buf[row] = ((r / self.reward_scale()).clamp(-self.cfg.obs_clip, self.cfg.obs_clip)) as f32;
+                done_buf[row] = if done { 1.0 } else { 0.0 };
+                if let Some(out) = self.envs.final_outcome[i] {
+                    stats.episodes.push(out);
+                }
+            }
+        }
+        // GAE over the rollout, bootstrapped from the last observation.
+        let mut adv = vec![0f32; batch];
+        let mut last_gae = vec![0f32; n];
+        let (g, lam) = (self.cfg.gamma as f32, self.cfg.gae_lambda as f32);
+        for step in (0..t_len).rev() {
+            for i in 0..n {
+                let row = step * n + i;
+                let next_value = if step + 1 == t_len {
+                    let o: &[f32; OBS_DIM] = self.envs.obs[i * OBS_DIM..(i + 1) * OBS_DIM].try_into()?;
+                    policy.value(o)
+                } else {
+                    val_buf[row + n]
+                };
+                let not_done = 1.0 - done_buf[row];
+                let delta = rew_buf[row] + g * next_value * not_done - val_buf[row];
+                last_gae[i] = delta + g * lam * not_done * last_gae[i];
+                adv[row] = last_gae[i];
+            }
+        }
+        let returns: Vec<f32> = adv.iter().zip(&val_buf).map(|(a, v)| a + v).collect();
+        let upd = self.learn(&obs_buf, &act_buf, &logp_buf, &adv, &returns, &val_buf)?;
+        self.update += 1;
+        Ok((stats, upd))
+    }
+
+    fn reward_scale(&self) -> f64 {
+        (self.ret_rms.var[0] + 1e-8).sqrt()
+    }
+
+    /// The learning phase: epochs of shuffled minibatches.
+    fn learn(&mut self, obs: &[f32], act: &[f32], logp: &[f32], adv: &[f32], ret: &[f32], val: &[f32]) -> Result<UpdateStats> {
+        let dev = Device::Cpu;
+        let b = logp.len();
+        let mb = b / self.cfg.num_minibatches;
+        let frac = 1.0 - self.update as f64 / self.num_updates() as f64;
+        let lr = if self.cfg.anneal_lr { frac.max(0.0) * self.cfg.learning_rate } else { self.cfg.learning_rate };
+        let obs_t = Tensor::from_slice(obs, (b, OBS_DIM), &dev)?;
+        let act_t = Tensor::from_slice(act, (b, ACT_DIM), &dev)?;
+        let mut s = UpdateStats {
+            learning_rate: lr,
+            ..Default::default()
+        };
+        let mut n_mb = 0.0f64;
+        let mut idx: Vec<u32> = (0..b as u32).collect();
+        let c = self.cfg.clip_coef;
+        let log_2pi = (2.0 * std::f64::consts::PI).ln();
+        'epochs: for _ in 0..self.cfg.update_epochs {
+            // Fisher-Yates with our own RNG.
+            for i in (1..idx.len()).rev() {
+                idx.swap(i, self.rng.random_range(0..=i));
+            }
+            for chunk in idx.chunks_exact(mb) {
+                let ids = Tensor::from_slice(chunk, chunk.len(), &dev)?;
+                let o = obs_t.index_select(&ids, 0)?;
+                let a = act_t.index_select(&ids, 0)?;
+                let old_lp = Tensor::from_vec(chunk.iter().map(|&k| logp[k as usize]).collect::<Vec<_>>(), chunk.len(), &dev)?;
+                let mut mb_adv: Vec<f32> = chunk.iter().map(|&k| adv[k as usize]).collect();
+                let mean = mb_adv.iter().sum::<f32>() / mb_adv.len() as f32;
+                let sd = (mb_adv.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / (mb_adv.len() as f32 - 1.0).max(1.0)).sqrt();
+                mb_adv.iter_mut().for_each(|x| *x = (*x - mean) / (sd + 1e-8));
+                let adv_t = Tensor::from_vec(mb_adv, chunk.len(), &dev)?;
+                let ret_t = Tensor::from_vec(chunk.iter().map(|&k| ret[k as usize]).collect::<Vec<_>>(), chunk.len(), &dev)?;
+                let val_t = Tensor::from_vec(chunk.iter().map(|&k| val[k as usize]).collect::<Vec<_>>(), chunk.len(), &dev)?;
+
+                let mu = self.net.mlp("actor", &o)?;
+                let log_std = self.net.var("actor.log_std").unsqueeze(0)?;
+                let z = (a - &mu)?.broadcast_div(&log_std.exp()?)?;
+                let new_lp = ((z.sqr()? * -0.5)?.broadcast_sub(&log_std)? - 0.5 * log_2pi)?.sum(D::Minus1)?;
+                let entropy = (self.net.var("actor.log_std") + 0.5 * (1.0 + log_2pi))?.sum_all()?;
+                let logratio = (&new_lp - &old_lp)?;
+                let ratio = logratio.exp()?;
+                let pg1 = (adv_t.neg()? * &ratio)?;
+                let pg2 = (adv_t.neg()? * ratio.clamp(1.0 - c, 1.0 + c)?)?;
+                let pg_loss = pg1.maximum(&pg2)?.mean_all()?;
+                let v = self.net.mlp("critic", &o)?.squeeze(1)?;
+                let v_unclipped = (&v - &ret_t)?.sqr()?;
+                let v_clipped = ((&val_t + (&v - &val_t)?.clamp(-c, c)?)? - &ret_t)?.sqr()?;
+                let v_loss = (v_unclipped.maximum(&v_clipped)?.mean_all()? * 0.5)?;
+                let loss = ((&pg_loss - (&entropy * self.cfg.ent_coef)?)? + (&v_loss * self.cfg.vf_coef)?)?;
+
+                let grads = loss.backward()?;
+                let mut gs: Vec<Tensor> = self
+                    .net
+                    .vars
+                    .iter()
+                    .map(|v| grads.get(v.as_tensor()).cloned().unwrap_or(v.as_tensor().zeros_like().expect("zeros")))
+                    .collect();
+                let norm2: f64 = gs.iter().map(|g| g.sqr().and_then(|x| x.sum_all()).and_then(|x| x.to_scalar::<f32>())).sum::<candle_core::Result<f32>>()? as f64;
+                let norm = norm2.sqrt();
+                if norm > self.cfg.max_grad_norm {
+                    let k = self.cfg.max_grad_norm / (norm + 1e-6);
+                    gs = gs.iter().map(|g| g * k).collect::<candle_core::Result<_>>()?;
+                }
+                self.adam.step(&self.net, &gs, lr)?;
+
+                let lr_v = logratio.to_vec1::<f32>()?;
+                let ra_v = ratio.to_vec1::<f32>()?;
+                let kl = lr_v.iter().zip(&ra_v).map(|(l, r)| (r - 1.0) - l).sum::<f32>() / lr_v.len() as f32;
+                s.approx_kl += kl as f64;
+                s.clip_fraction += ra_v.iter().filter(|r| (**r as f64 - 1.0).abs() > c).count() as f64 / ra_v.len() as f64;
+                s.policy_loss += pg_loss.to_scalar::<f32>()? as f64;
+                s.value_loss += v_loss.to_scalar::<f32>()? as f64;
+                s.entropy += entropy.to_scalar::<f32>()? as f64;
+                n_mb += 1.0;
+                if self.cfg.target_kl > 0.0 && kl as f64 > self.cfg.target_kl {
+                    break 'epochs;
+                }
+            }
+        }
+        for x in [&mut s.approx_kl, &mut s.clip_fraction, &mut s.policy_loss, &mut s.value_loss, &mut s.entropy] {
+            *x /= n_mb.max(1.0);
+        }
+        let var_y = variance(ret);
+        let resid: Vec<f32> = ret.iter().zip(val).map(|(r, v)| r - v).collect();
+        s.explained_variance = if var_y == 0.0 { f64::NAN } else { 1.0 - variance(&resid) / var_y };
+        Ok(s)
+    }
+}
+
+fn variance(x: &[f32]) -> f64 {
+    let n = x.len() as f64;
+    let m = x.iter().map(|v| *v as f64).sum::<f64>() / n;
+    x.iter().map(|v| (*v as f64 - m).powi(2)).sum::<f64>() / n
+}

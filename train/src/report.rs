@@ -1,0 +1,236 @@
+//! The verdict of a run: the learned policy against the paper's schedule and
+//! the open-loop baselines, on MODEL.md's exact drop and on randomised
+//! releases; plots of the learned motion and the learning curve.
+
+use anyhow::Result;
+use cat_env::FlightSummary;
+use cat_policies::evaluate::{evaluate_many, preset_config, run_episode, EvalStats, Episode};
+use cat_policies::plot::{line_chart, Series};
+use cat_policies::{LearnedPolicy, PaperSchedule, Policy, ServoTable};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The committed baselines (`policies tune-paper --tilt 5`, `policies optimize --tilt 1`).
+fn baseline_path(file: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("results").join(file)
+}
+
+struct Entry {
+    name: String,
+    policy: Box<dyn Policy>,
+}
+
+fn row(name: &str, s: &FlightSummary) -> String {
+    format!(
+        "| {name} | {:.2} | {:.3} | {:.3} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} |",
+        s.flip_deg,
+        s.tilt_front_deg,
+        s.tilt_back_deg,
+        if s.landing_ready { "yes" } else { "no" },
+        if s.success(10.0) { "yes" } else { "no" },
+        if s.success(1.0) { "yes" } else { "no" },
+        s.energy.total_j(),
+        s.energy.w1_j(),
+        s.energy.w2_j(),
+        s.energy.w7_j()
+    )
+}
+
+fn robust_row(name: &str, st: &EvalStats) -> String {
+    format!(
+        "| {name} | {:.1} % | {:.1} % | {:.2} / {:.2} / {:.2} | {:.2} / {:.2} | {:.3} |",
+        100.0 * st.success_rate,
+        100.0 * st.landing_ready_rate,
+        st.tilt_front_deg.mean,
+        st.tilt_front_deg.p95,
+        st.tilt_front_deg.max,
+        st.tilt_back_deg.mean,
+        st.tilt_back_deg.p95,
+        st.energy_j.mean
+    )
+}
+
+/// Evaluate, write `report.md` and the plots into `dir`, and return the report.
+pub fn write_report(learned: &LearnedPolicy, dir: &Path, robust_episodes: usize, train_wall_s: f64) -> Result<String> {
+    let model = learned.meta.model;
+    let mut entries = vec![
+        Entry {
+            name: format!("learned ({})", learned.meta.preset),
+            policy: Box::new(learned.clone()),
+        },
+        Entry {
+            name: "paper (β = 60°, 8 rad/s)".into(),
+            policy: Box::new(PaperSchedule::baseline().to_table()?),
+        },
+    ];
+    for (name, file) in [
+        ("tune-paper best, tilts ≤ 5°", "tune_paper_5deg.csv"),
+        ("optimize table, tilts ≤ 1°", "optimize_1deg.csv"),
+    ] {
+        if let Ok(t) = ServoTable::load(&baseline_path(file)) {
+            entries.push(Entry {
+                name: name.into(),
+                policy: Box::new(t),
+            });
+        }
+    }
+    let paper_cfg = preset_config("paper", model)?;
+    let robust_cfg = preset_config("robust", model)?;
+    let exact: Vec<Episode> = entries
+        .iter()
+        .map(|e| run_episode(e.policy.as_ref(), &paper_cfg, 0, true))
+        .collect::<Result<_>>()?;
+    let robust: Vec<EvalStats> = entries
+        .iter()
+        .map(|e| evaluate_many(e.policy.as_ref(), &robust_cfg, robust_episodes, 2024).map(|s| EvalStats::of(&s)))
+        .collect::<Result<_>>()?;
+
+    let mut s = String::new();
+    let _ = writeln!(s, "# Training report\n");
+    let _ = writeln!(
+        s,
+        "Policy trained on the `{}` preset for {} environment steps ({} updates) in {:.1} s of wall time.\n",
+        learned.meta.preset, learned.meta.global_step, learned.meta.update, train_wall_s
+    );
+    let _ = writeln!(s, "## MODEL.md's exact 2 m drop, to touch-down\n");
+    let _ = writeln!(
+        s,
+        "| policy | flip (°) | tilt F (°) | tilt B (°) | landing-ready | success 10° | success 1° | E (J) | W1 (J) | W2 (J) | W7 (J) |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
+    for (e, ep) in entries.iter().zip(&exact) {
+        let _ = writeln!(s, "{}", row(&e.name, &ep.summary));
+    }
+    let _ = writeln!(
+        s,
+        "\n## {robust_episodes} releases of the `robust` preset (roll 180 ± 45°, pitch ± 20°, spin ≤ 1 rad/s, drop 1.2–3 m, masses ± 10 %)\n"
+    );
+    let _ = writeln!(s, "| policy | success (10°) | landing-ready | tilt F mean / p95 / worst (°) | tilt B mean / p95 (°) | mean E (J) |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    for (e, st) in entries.iter().zip(&robust) {
+        let _ = writeln!(s, "{}", robust_row(&e.name, st));
+    }
+    // The targets, checked.
+    let l = &exact[0].summary;
+    let _ = writeln!(s, "\n## Verdict\n");
+    let _ = writeln!(
+        s,
+        "- Both tilts ≤ 1° and landing-ready on the exact drop: **{}** ({:.3}°, {:.3}°).",
+        if l.success(1.0) { "yes" } else { "no" },
+        l.tilt_front_deg,
+        l.tilt_back_deg
+    );
+    if let Some(k) = entries.iter().position(|e| e.name.starts_with("tune-paper")) {
+        let e_t = exact[k].summary.energy.total_j();
+        let _ = writeln!(
+            s,
+            "- E below the best tune-paper schedule ({e_t:.3} J): **{}** ({:.3} J).",
+            if l.energy.total_j() < e_t { "yes" } else { "no" },
+            l.energy.total_j()
+        );
+    }
+    if let Some(k) = entries.iter().position(|e| e.name.starts_with("optimize")) {
+        let e_o = exact[k].summary.energy.total_j();
+        let _ = writeln!(
+            s,
+            "- E within 10 % of the optimized table ({e_o:.3} J): **{}** ({:+.1} %).",
+            if l.energy.total_j() <= 1.1 * e_o { "yes" } else { "no" },
+            100.0 * (l.energy.total_j() / e_o - 1.0)
+        );
+    }
+    let _ = writeln!(
+        s,
+        "- Robust success: learned {:.1} % against the paper's {:.1} %.",
+        100.0 * robust[0].success_rate,
+        100.0 * robust[1].success_rate
+    );
+    let _ = writeln!(s, "\nPlots: `motion.png` (joint angles and servo rates, learned beside the paper's), `learning_curve.png`.");
+
+    plot_motion(&dir.join("motion.png"), &exact[0], &exact[1])?;
+    plot_learning_curve(dir)?;
+    cat_policies::io::write_atomic(&dir.join("report.md"), s.as_bytes())?;
+    Ok(s)
+}
+
+fn plot_motion(path: &Path, learned: &Episode, paper: &Episode) -> Result<()> {
+    let names = ["q2", "q3", "q5", "q7", "q9"];
+    let mut series = Vec::new();
+    let labels: Vec<String> = names
+        .iter()
+        .flat_map(|n| [format!("{n} learned (deg)"), format!("{n} paper (deg)")])
+        .collect();
+    for (j, _) in names.iter().enumerate() {
+        for (k, ep) in [learned, paper].iter().enumerate() {
+            series.push(Series {
+                label: &labels[2 * j + k],
+                points: ep.trace.iter().map(|p| (p.t_s, p.joints_rad[j].to_degrees())).collect(),
+                markers_only: false,
+            });
+        }
+    }
+    // Joint angles of the five servos: one chart, learned and paper alternating.
+    line_chart(path, "Joint angles: learned policy vs the paper's schedule", "time (s)", "angle (deg)", &series)?;
+    let rates_path = path.with_file_name("servo_rates.png");
+    let rlabels: Vec<String> = names
+        .iter()
+        .flat_map(|n| [format!("servo {} learned", &n[1..]), format!("servo {} paper", &n[1..])])
+        .collect();
+    let mut rs = Vec::new();
+    for j in 0..5 {
+        for (k, ep) in [learned, paper].iter().enumerate() {
+            let mut pts = Vec::new();
+            for w in ep.trace.windows(2) {
+                pts.push((w[0].t_s, w[0].servo_rates[j]));
+                pts.push((w[1].t_s, w[0].servo_rates[j]));
+            }
+            rs.push(Series {
+                label: &rlabels[2 * j + k],
+                points: pts,
+                markers_only: false,
+            });
+        }
+    }
+    line_chart(&rates_path, "Servo rate commands: learned vs paper", "time (s)", "servo rate (rad/s)", &rs)?;
+    Ok(())
+}
+
+fn plot_learning_curve(dir: &Path) -> Result<()> {
+    let text = std::fs::read_to_string(dir.join("progress.csv"))?;
+    let mut ret = Vec::new();
+    let mut succ = Vec::new();
+    let mut tilt = Vec::new();
+    for line in text.lines().skip(1) {
+        let f: Vec<f64> = line.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
+        if f.len() > 12 && f[2] > 0.0 {
+            ret.push((f[1], f[3]));
+            succ.push((f[1], 10.0 * f[12]));
+            tilt.push((f[1], f[6].min(90.0) / 9.0));
+        }
+    }
+    if ret.is_empty() {
+        return Ok(());
+    }
+    line_chart(
+        &dir.join("learning_curve.png"),
+        "Learning curve",
+        "environment steps",
+        "value",
+        &[
+            Series {
+                label: "mean episodic return",
+                points: ret,
+                markers_only: false,
+            },
+            Series {
+                label: "success rate x 10",
+                points: succ,
+                markers_only: false,
+            },
+            Series {
+                label: "mean front tilt / 9 (deg)",
+                points: tilt,
+                markers_only: false,
+            },
+        ],
+    )
+}

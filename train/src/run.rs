@@ -1,0 +1,222 @@
+//! A training run on disk: logs, checkpoints, resume, and the verdict.
+//!
+//! ```text
+//! runs/<name>/
+//!   events.out.tfevents.*          TensorBoard scalars
+//!   progress.csv                   one row per update (the learning curve)
+//!   checkpoints/update-NNNNNN/     policy.safetensors, optimizer.safetensors, checkpoint.json
+//!   checkpoints/latest             the newest checkpoint's folder name
+//!   report.md, *.png               the verdict against the paper and the baselines
+//! ```
+
+use crate::ppo::{Adam, Net, PpoConfig, RunningMeanStd, Trainer, UpdateStats};
+use crate::tensorboard::EventWriter;
+use anyhow::{Context, Result};
+use candle_core::{Device, Tensor};
+use cat_policies::io::write_atomic;
+use cat_policies::learned::{read_safetensors, resolve_checkpoint, safetensors_bytes, write_checkpoint_dir};
+use cat_policies::LearnedPolicy;
+use rand::SeedableRng;
+use std::collections::BTreeMap;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Logs of a run: TensorBoard events and `progress.csv`.
+pub struct RunLog {
+    tb: EventWriter,
+    csv: std::fs::File,
+}
+
+/// The columns of `progress.csv`.
+pub const PROGRESS_HEADER: &str = "update,global_step,episodes,episodic_return,episodic_length,flip_deg,tilt_front_deg,tilt_back_deg,energy_j,w1_j,w2_j,w7_j,success_rate,policy_loss,value_loss,entropy,approx_kl,clip_fraction,explained_variance,learning_rate,steps_per_second";
+
+/// Means of the episodes that ended in one update.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct EpisodeMeans {
+    pub count: usize,
+    pub ret: f64,
+    pub length: f64,
+    pub flip: f64,
+    pub tilt_front: f64,
+    pub tilt_back: f64,
+    pub energy: f64,
+    pub w1: f64,
+    pub w2: f64,
+    pub w7: f64,
+    pub success: f64,
+}
+
+impl EpisodeMeans {
+    pub fn of(eps: &[cat_env::EpisodeOutcome]) -> Self {
+        let n = eps.len() as f64;
+        if eps.is_empty() {
+            return EpisodeMeans::default();
+        }
+        let m = |f: &dyn Fn(&cat_env::EpisodeOutcome) -> f64| eps.iter().map(f).sum::<f64>() / n;
+        EpisodeMeans {
+            count: eps.len(),
+            ret: m(&|e| e.episode_return),
+            length: m(&|e| e.length as f64),
+            flip: m(&|e| e.flip_deg),
+            tilt_front: m(&|e| e.tilt_front_deg),
+            tilt_back: m(&|e| e.tilt_back_deg),
+            energy: m(&|e| e.energy.total_j()),
+            w1: m(&|e| e.energy.w1_j()),
+            w2: m(&|e| e.energy.w2_j()),
+            w7: m(&|e| e.energy.w7_j()),
+            success: m(&|e| if e.success { 1.0 } else { 0.0 }),
+        }
+    }
+}
+
+impl RunLog {
+    /// Open the logs of `dir` (appending to `progress.csv` on resume).
+    pub fn open(dir: &Path) -> Result<Self> {
+        let tb = EventWriter::new(dir).with_context(|| format!("creating TensorBoard events in {}", dir.display()))?;
+        let path = dir.join("progress.csv");
+        let fresh = !path.exists();
+        let mut csv = std::fs::OpenOptions::new().create(true).append(true).open(&path)?;
+        if fresh {
+            writeln!(csv, "{PROGRESS_HEADER}")?;
+        }
+        Ok(RunLog { tb, csv })
+    }
+
+    /// Log one update.
+    pub fn update(&mut self, t: &Trainer, e: &EpisodeMeans, u: &UpdateStats, sps: f64) -> Result<()> {
+        let step = t.global_step;
+        let mut scalars = vec![
+            ("losses/policy_loss", u.policy_loss),
+            ("losses/value_loss", u.value_loss),
+            ("losses/entropy", u.entropy),
+            ("losses/approx_kl", u.approx_kl),
+            ("losses/clipfrac", u.clip_fraction),
+            ("losses/explained_variance", u.explained_variance),
+            ("charts/learning_rate", u.learning_rate),
+            ("charts/SPS", sps),
+        ];
+        if e.count > 0 {
+            scalars.extend([
+                ("charts/episodic_return", e.ret),
+                ("charts/episodic_length", e.length),
+                ("charts/flip_deg", e.flip),
+                ("charts/tilt_front_deg", e.tilt_front),
+                ("charts/tilt_back_deg", e.tilt_back),
+                ("charts/energy_j", e.energy),
+                ("charts/w1_j", e.w1),
+                ("charts/w2_j", e.w2),
+                ("charts/w7_j", e.w7),
+                ("charts/success_rate", e.success),
+            ]);
+        }
+        for (tag, v) in scalars {
+            self.tb.scalar(tag, v as f32, step)?;
+        }
+        self.tb.flush()?;
+        writeln!(
+            self.csv,
+            "{},{},{},{:.6},{:.3},{:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:.5},{:.4},{:.6},{:.6},{:.6},{:.6},{:.5},{:.5},{:.3e},{:.1}",
+            t.update,
+            step,
+            e.count,
+            e.ret,
+            e.length,
+            e.flip,
+            e.tilt_front,
+            e.tilt_back,
+            e.energy,
+            e.w1,
+            e.w2,
+            e.w7,
+            e.success,
+            u.policy_loss,
+            u.value_loss,
+            u.entropy,
+            u.approx_kl,
+            u.clip_fraction,
+            u.explained_variance,
+            u.learning_rate,
+            sps
+        )?;
+        self.csv.flush()?;
+        Ok(())
+    }
+}
+
+/// The checkpoint folder name of an update.
+pub fn checkpoint_name(update: u64) -> String {
+    format!("update-{update:06}")
+}
+
+/// Save the trainer: policy, optimiser, RNG position; then point `latest` at it.
+/// Older checkpoints beyond the newest two are removed.
+pub fn save_checkpoint(t: &Trainer, run_dir: &Path) -> Result<PathBuf> {
+    let mut policy = t.policy()?;
+    let (seed, word_pos) = (t.rng.get_seed(), t.rng.get_word_pos());
+    policy.meta.trainer_state["rng_seed_hex"] = seed.iter().map(|b| format!("{b:02x}")).collect::<String>().into();
+    policy.meta.trainer_state["rng_word_pos"] = word_pos.to_string().into();
+    policy.meta.trainer_state["obs_rms"] = serde_json::to_value(&t.obs_rms)?;
+    let mut opt: BTreeMap<String, (Vec<usize>, Vec<f32>)> = BTreeMap::new();
+    for (i, name) in t.net.names.iter().enumerate() {
+        for (kind, x) in [("m", &t.adam.m[i]), ("v", &t.adam.v[i])] {
+            opt.insert(format!("{kind}.{name}"), (x.dims().to_vec(), x.flatten_all()?.to_vec1::<f32>()?));
+        }
+    }
+    let dir = run_dir.join("checkpoints");
+    let name = checkpoint_name(t.update);
+    let target = dir.join(&name);
+    write_checkpoint_dir(&target, &policy, &[("optimizer.safetensors", safetensors_bytes(&opt)?)])?;
+    write_atomic(&dir.join("latest"), name.as_bytes())?;
+    let mut old: Vec<PathBuf> = std::fs::read_dir(&dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_dir() && p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("update-")))
+        .collect();
+    old.sort();
+    for p in old.iter().rev().skip(2) {
+        let _ = std::fs::remove_dir_all(p);
+    }
+    Ok(target)
+}
+
+/// Rebuild a trainer from a run folder's latest checkpoint, on `threads` env threads.
+pub fn resume(run_dir: &Path, threads: usize) -> Result<Trainer> {
+    let ck = resolve_checkpoint(run_dir)?;
+    let policy = LearnedPolicy::load(&ck)?;
+    let cfg: PpoConfig = serde_json::from_value(policy.meta.hyperparameters.clone())
+        .with_context(|| format!("{}: hyperparameters are not this trainer's", ck.display()))?;
+    let st = &policy.meta.trainer_state;
+    let get = |k: &str| st.get(k).with_context(|| format!("{}: trainer_state has no {k}", ck.display()));
+    let seed: u64 = serde_json::from_value(get("seed")?.clone())?;
+    let num_envs: usize = serde_json::from_value(get("num_envs")?.clone())?;
+    let mut t = Trainer::new(cfg.clone(), &policy.meta.preset, policy.meta.model, num_envs, threads, seed)?;
+    let tensors = read_safetensors(&ck.join("policy.safetensors"))?;
+    t.net = Net::from_tensors(&tensors, cfg.hidden)?;
+    let opt = read_safetensors(&ck.join("optimizer.safetensors"))?;
+    let mut adam = Adam::new(&t.net, cfg.adam_eps)?;
+    for (i, name) in t.net.names.iter().enumerate() {
+        for (kind, slot) in [("m", &mut adam.m[i]), ("v", &mut adam.v[i])] {
+            let (shape, data) = opt
+                .get(&format!("{kind}.{name}"))
+                .with_context(|| format!("{}: optimizer state lacks {kind}.{name}", ck.display()))?;
+            *slot = Tensor::from_vec(data.clone(), shape.as_slice(), &Device::Cpu)?;
+        }
+    }
+    adam.step = serde_json::from_value(get("adam_step")?.clone())?;
+    t.adam = adam;
+    t.obs_rms = serde_json::from_value::<RunningMeanStd>(get("obs_rms")?.clone())?;
+    t.ret_rms = serde_json::from_value(get("ret_rms")?.clone())?;
+    t.update = policy.meta.update;
+    t.global_step = policy.meta.global_step;
+    let hex: String = serde_json::from_value(get("rng_seed_hex")?.clone())?;
+    let mut seed_bytes = [0u8; 32];
+    for (k, b) in seed_bytes.iter_mut().enumerate() {
+        *b = u8::from_str_radix(hex.get(2 * k..2 * k + 2).context("rng seed")?, 16)?;
+    }
+    t.rng = rand_chacha::ChaCha8Rng::from_seed(seed_bytes);
+    let pos: String = serde_json::from_value(get("rng_word_pos")?.clone())?;
+    t.rng.set_word_pos(pos.parse()?);
+    // Fresh episodes from a seed of their own: the envs' mid-episode state is not saved.
+    t.envs = cat_env::VecEnv::new(t.env_cfg, num_envs, threads, cat_env::vec_env::derive_seed(seed, t.update))?;
+    t.ret_acc = vec![0.0; num_envs];
+    Ok(t)
+}
