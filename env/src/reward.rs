@@ -5,7 +5,7 @@
 //! `upright × ½(cos tilt_F + cos tilt_B)` (+upright on the feet, −upright on
 //! the back), `precise × ½(exp(−tilt_F/scale) + exp(−tilt_B/scale))` for the
 //! last degrees, `ready × readiness` (1 when legs and waist are within 10° of
-//! landing shape, falling off beyond), `feet_first` when a leg touches first,
+//! landing shape, falling linearly to 0 at 180° beyond), `feet_first` when a leg touches first,
 //! and `success` when MODEL.md's success holds. A truncated episode (no
 //! landing before the time limit) gets no terminal term.
 
@@ -14,7 +14,8 @@ use crate::metrics::LANDING_READY_DEG;
 /// Every weight of the reward, with its default and why.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RewardConfig {
-    /// Per joule of servo work. 1/J: the paper schedule's ~3 J costs 3, a third of `upright`.
+    /// Per joule of servo work. 2.5/J: a joule outweighs ~1.6° of tilt near 1°, so
+    /// precision stays worth paying for but wasted work is not.
     pub energy_per_j: f64,
     /// Scale of the cosine attitude term. 10: dominates energy, so upright always beats cheap.
     pub upright: f64,
@@ -22,7 +23,8 @@ pub struct RewardConfig {
     pub precise: f64,
     /// Tilt scale of the sharp term, degrees. 2°: most of it is earned inside 5°.
     pub precise_scale_deg: f64,
-    /// Landing-ready shape (legs extended, waist straight). 3: lands on its feet, not its belly.
+    /// Landing-ready shape (legs extended, waist straight). 10: extending retracted legs pays
+    /// for its work many times over, so energy pressure never trades it away.
     pub ready: f64,
     /// A leg is the first body to touch. 1: a tie-breaker toward feet-first landings.
     pub feet_first: f64,
@@ -35,11 +37,11 @@ pub struct RewardConfig {
 impl Default for RewardConfig {
     fn default() -> Self {
         RewardConfig {
-            energy_per_j: 1.0,
+            energy_per_j: 2.5,
             upright: 10.0,
             precise: 5.0,
             precise_scale_deg: 2.0,
-            ready: 3.0,
+            ready: 10.0,
             feet_first: 1.0,
             success: 5.0,
             success_tilt_deg: 10.0,
@@ -63,13 +65,15 @@ impl RewardConfig {
         -self.energy_per_j * work_j
     }
 
-    /// How landing-ready a shape is: 1 within 10°, decaying over the next 20°.
+    /// How landing-ready a shape is: 1 within 10° of extended legs and a straight
+    /// waist, falling linearly to 0 at 180° of summed excess. Linear, so that even
+    /// fully retracted legs (80° + 80° of excess) feel a pull toward extending.
     pub fn readiness(joints_rad: &[f64; 5]) -> f64 {
         let excess: f64 = [joints_rad[0], joints_rad[1], joints_rad[3]]
             .iter()
             .map(|q| (q.to_degrees() - LANDING_READY_DEG).max(0.0))
             .sum();
-        (-excess / 20.0).exp()
+        (1.0 - excess / 180.0).max(0.0)
     }
 
     /// Whether a landing is MODEL.md's success at `success_tilt_deg`.

@@ -92,6 +92,27 @@ impl VecEnv {
         &self.envs
     }
 
+    /// Run `f(i, env, obs_row)` for every environment on the pool, one task per
+    /// environment: for work that drives an environment for many steps at once
+    /// (a whole rollout), without a pool round-trip per step. `obs_row` is the
+    /// environment's row of [`VecEnv::obs`], to be kept current by `f`.
+    pub fn for_each_env<F, R>(&mut self, f: F) -> Result<Vec<R>, EnvError>
+    where
+        F: Fn(usize, &mut CatEnv, &mut [f32]) -> Result<R, EnvError> + Sync,
+        R: Send,
+    {
+        let VecEnv {
+            envs, pool, obs, ..
+        } = self;
+        pool.install(|| {
+            envs.par_iter_mut()
+                .zip(obs.par_chunks_mut(OBS_DIM))
+                .enumerate()
+                .map(|(i, (env, o))| f(i, env, o))
+                .collect()
+        })
+    }
+
     /// Step every environment with `actions` (N × ACT_DIM, row-major). A non-finite
     /// action anywhere is refused before any environment moves.
     pub fn step(&mut self, actions: &[f32]) -> Result<(), EnvError> {

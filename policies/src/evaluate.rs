@@ -61,8 +61,8 @@ pub struct Episode {
 
 /// The environment config of a preset for evaluation.
 pub fn preset_config(preset: &str, model: RobotModel) -> anyhow::Result<EnvConfig> {
-    let randomization =
-        Randomization::preset(preset).ok_or_else(|| anyhow::anyhow!("unknown preset `{preset}`: use `paper` or `robust`"))?;
+    let randomization = Randomization::preset(preset)
+        .ok_or_else(|| anyhow::anyhow!("unknown preset `{preset}`: use `paper` or `robust`"))?;
     Ok(EnvConfig {
         model,
         randomization,
@@ -72,7 +72,12 @@ pub fn preset_config(preset: &str, model: RobotModel) -> anyhow::Result<EnvConfi
 }
 
 /// Run one release of `policy` in an environment of `cfg`, reset with `seed`.
-pub fn run_episode(policy: &dyn Policy, cfg: &EnvConfig, seed: u64, with_trace: bool) -> anyhow::Result<Episode> {
+pub fn run_episode(
+    policy: &dyn Policy,
+    cfg: &EnvConfig,
+    seed: u64,
+    with_trace: bool,
+) -> anyhow::Result<Episode> {
     let mut env = CatEnv::new(*cfg)?;
     let (mut obs, info) = env.reset(Some(seed))?;
     if let Some(table) = policy.as_table() {
@@ -138,7 +143,12 @@ pub fn run_episode(policy: &dyn Policy, cfg: &EnvConfig, seed: u64, with_trace: 
 }
 
 /// `n` releases of `policy` in parallel, the i-th reset with `derive_seed(seed, i)`.
-pub fn evaluate_many(policy: &dyn Policy, cfg: &EnvConfig, n: usize, seed: u64) -> anyhow::Result<Vec<FlightSummary>> {
+pub fn evaluate_many(
+    policy: &dyn Policy,
+    cfg: &EnvConfig,
+    n: usize,
+    seed: u64,
+) -> anyhow::Result<Vec<FlightSummary>> {
     (0..n)
         .into_par_iter()
         .map(|i| run_episode(policy, cfg, derive_seed(seed, i as u64), false).map(|e| e.summary))
@@ -189,7 +199,9 @@ pub struct EvalStats {
 
 impl EvalStats {
     pub fn of(s: &[FlightSummary]) -> EvalStats {
-        let d = |f: &dyn Fn(&FlightSummary) -> f64| Distribution::of(&s.iter().map(f).collect::<Vec<_>>());
+        let d = |f: &dyn Fn(&FlightSummary) -> f64| {
+            Distribution::of(&s.iter().map(f).collect::<Vec<_>>())
+        };
         let n = s.len() as f64;
         EvalStats {
             episodes: s.len(),
@@ -217,7 +229,14 @@ mod tests {
         let table = PaperSchedule::baseline().to_table().unwrap();
         let cfg = preset_config("paper", RobotModel::paper()).unwrap();
         let e = run_episode(&table, &cfg, 0, true).unwrap();
-        let (exact, _) = fly_table(&RobotModel::paper(), &cat_env::Release::paper(), &table, Ending::TouchDown { max_time_s: 1.5 }, cfg.max_step_s).unwrap();
+        let (exact, _) = fly_table(
+            &RobotModel::paper(),
+            &cat_env::Release::paper(),
+            &table,
+            Ending::TouchDown { max_time_s: 1.5 },
+            cfg.max_step_s,
+        )
+        .unwrap();
         assert_eq!(e.summary, exact);
         assert!(e.trace.len() > 100);
     }

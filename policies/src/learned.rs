@@ -21,6 +21,9 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// f32 tensors by name: (shape, row-major data).
+pub type NamedTensors = BTreeMap<String, (Vec<usize>, Vec<f32>)>;
+
 /// The format tag of checkpoints this code reads and writes.
 pub const CHECKPOINT_FORMAT: &str = "catrobot-ppo-v1";
 
@@ -81,6 +84,21 @@ pub struct Mlp {
     pub layers: Vec<Dense>,
 }
 
+/// Dot product in eight fixed lanes (vectorisable, and the same order every time).
+#[inline]
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut acc = [0f32; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    let tail: f32 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
+}
+
 impl Mlp {
     /// Forward pass of one input.
     pub fn forward(&self, x: &[f32]) -> Vec<f32> {
@@ -90,7 +108,7 @@ impl Mlp {
             let mut next = l.bias.clone();
             for (o, y) in next.iter_mut().enumerate() {
                 let row = &l.weight[o * l.inputs..(o + 1) * l.inputs];
-                *y += row.iter().zip(&cur).map(|(w, v)| w * v).sum::<f32>();
+                *y += dot(row, &cur);
                 if k < last {
                     *y = y.tanh();
                 }
@@ -143,22 +161,31 @@ impl LearnedPolicy {
     }
 
     /// Tensors by name, in the layout of `policy.safetensors`.
-    pub fn tensors(&self) -> BTreeMap<String, (Vec<usize>, Vec<f32>)> {
+    pub fn tensors(&self) -> NamedTensors {
         let mut t = BTreeMap::new();
         for (prefix, mlp) in [("actor", &self.actor), ("critic", &self.critic)] {
             for (k, l) in mlp.layers.iter().enumerate() {
-                t.insert(format!("{prefix}.{k}.weight"), (vec![l.outputs, l.inputs], l.weight.clone()));
-                t.insert(format!("{prefix}.{k}.bias"), (vec![l.outputs], l.bias.clone()));
+                t.insert(
+                    format!("{prefix}.{k}.weight"),
+                    (vec![l.outputs, l.inputs], l.weight.clone()),
+                );
+                t.insert(
+                    format!("{prefix}.{k}.bias"),
+                    (vec![l.outputs], l.bias.clone()),
+                );
             }
         }
-        t.insert("actor.log_std".into(), (vec![self.log_std.len()], self.log_std.clone()));
+        t.insert(
+            "actor.log_std".into(),
+            (vec![self.log_std.len()], self.log_std.clone()),
+        );
         t
     }
 
     /// Build from named tensors (as [`LearnedPolicy::tensors`] gives them).
     pub fn from_tensors(
         meta: CheckpointMeta,
-        tensors: &BTreeMap<String, (Vec<usize>, Vec<f32>)>,
+        tensors: &NamedTensors,
         path: &Path,
     ) -> Result<Self, CheckpointError> {
         let corrupt = |message: String| CheckpointError::Corrupt {
@@ -174,13 +201,16 @@ impl LearnedPolicy {
                 .windows(2)
                 .enumerate()
                 .map(|(k, io)| {
-                    let get = |name: String, shape: Vec<usize>| -> Result<Vec<f32>, CheckpointError> {
-                        match tensors.get(&name) {
-                            Some((s, d)) if *s == shape => Ok(d.clone()),
-                            Some((s, _)) => Err(corrupt(format!("{name} has shape {s:?}, expected {shape:?}"))),
-                            None => Err(corrupt(format!("missing tensor {name}"))),
-                        }
-                    };
+                    let get =
+                        |name: String, shape: Vec<usize>| -> Result<Vec<f32>, CheckpointError> {
+                            match tensors.get(&name) {
+                                Some((s, d)) if *s == shape => Ok(d.clone()),
+                                Some((s, _)) => Err(corrupt(format!(
+                                    "{name} has shape {s:?}, expected {shape:?}"
+                                ))),
+                                None => Err(corrupt(format!("missing tensor {name}"))),
+                            }
+                        };
                     Ok(Dense {
                         weight: get(format!("{prefix}.{k}.weight"), vec![io[1], io[0]])?,
                         bias: get(format!("{prefix}.{k}.bias"), vec![io[1]])?,
@@ -197,7 +227,9 @@ impl LearnedPolicy {
             Some((s, d)) if *s == vec![meta.act_dim] => d.clone(),
             _ => return Err(corrupt("missing or misshapen actor.log_std".into())),
         };
-        let all_finite = tensors.values().all(|(_, d)| d.iter().all(|x| x.is_finite()));
+        let all_finite = tensors
+            .values()
+            .all(|(_, d)| d.iter().all(|x| x.is_finite()));
         if !all_finite {
             return Err(corrupt("non-finite weights".into()));
         }
@@ -214,21 +246,30 @@ impl LearnedPolicy {
         let dir = resolve_checkpoint(path)?;
         let meta_path = dir.join("checkpoint.json");
         let text = std::fs::read_to_string(&meta_path).map_err(|e| io_err(&meta_path, e))?;
-        let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| CheckpointError::Corrupt {
-            path: meta_path.display().to_string(),
-            message: e.to_string(),
-        })?;
+        let value: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| CheckpointError::Corrupt {
+                path: meta_path.display().to_string(),
+                message: e.to_string(),
+            })?;
         if value.get("format").and_then(|f| f.as_str()) != Some(CHECKPOINT_FORMAT) {
             return Err(CheckpointError::Foreign {
                 path: meta_path.display().to_string(),
-                message: format!("format is {:?}, expected {CHECKPOINT_FORMAT:?}", value.get("format")),
+                message: format!(
+                    "format is {:?}, expected {CHECKPOINT_FORMAT:?}",
+                    value.get("format")
+                ),
             });
         }
-        let meta: CheckpointMeta = serde_json::from_value(value).map_err(|e| CheckpointError::Corrupt {
-            path: meta_path.display().to_string(),
-            message: e.to_string(),
-        })?;
-        if meta.obs_dim != OBS_DIM || meta.act_dim != ACT_DIM || meta.obs_mean.len() != OBS_DIM || meta.obs_var.len() != OBS_DIM {
+        let meta: CheckpointMeta =
+            serde_json::from_value(value).map_err(|e| CheckpointError::Corrupt {
+                path: meta_path.display().to_string(),
+                message: e.to_string(),
+            })?;
+        if meta.obs_dim != OBS_DIM
+            || meta.act_dim != ACT_DIM
+            || meta.obs_mean.len() != OBS_DIM
+            || meta.obs_var.len() != OBS_DIM
+        {
             return Err(CheckpointError::Foreign {
                 path: meta_path.display().to_string(),
                 message: format!(
@@ -244,7 +285,7 @@ impl LearnedPolicy {
 }
 
 /// Read every f32 tensor of a safetensors file.
-pub fn read_safetensors(path: &Path) -> Result<BTreeMap<String, (Vec<usize>, Vec<f32>)>, CheckpointError> {
+pub fn read_safetensors(path: &Path) -> Result<NamedTensors, CheckpointError> {
     let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
     let st = SafeTensors::deserialize(&bytes).map_err(|e| CheckpointError::Corrupt {
         path: path.display().to_string(),
@@ -262,17 +303,27 @@ pub fn read_safetensors(path: &Path) -> Result<BTreeMap<String, (Vec<usize>, Vec
                 message: format!("{name} is {:?}, expected F32", t.dtype()),
             });
         }
-        let data = t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        let data = t
+            .data()
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
         out.insert(name.to_string(), (t.shape().to_vec(), data));
     }
     Ok(out)
 }
 
 /// Serialise named f32 tensors as safetensors bytes.
-pub fn safetensors_bytes(tensors: &BTreeMap<String, (Vec<usize>, Vec<f32>)>) -> Result<Vec<u8>, CheckpointError> {
+pub fn safetensors_bytes(tensors: &NamedTensors) -> Result<Vec<u8>, CheckpointError> {
     let raw: Vec<(String, Vec<usize>, Vec<u8>)> = tensors
         .iter()
-        .map(|(n, (s, d))| (n.clone(), s.clone(), d.iter().flat_map(|x| x.to_le_bytes()).collect()))
+        .map(|(n, (s, d))| {
+            (
+                n.clone(),
+                s.clone(),
+                d.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            )
+        })
         .collect();
     let views: Vec<(String, TensorView)> = raw
         .iter()
@@ -310,7 +361,8 @@ pub fn resolve_checkpoint(path: &Path) -> Result<PathBuf, CheckpointError> {
         Err(_) if !path.exists() => Err(io_err(path, "no such folder")),
         Err(_) => Err(CheckpointError::Foreign {
             path: path.display().to_string(),
-            message: "neither a checkpoint (checkpoint.json) nor a run folder (checkpoints/latest)".into(),
+            message: "neither a checkpoint (checkpoint.json) nor a run folder (checkpoints/latest)"
+                .into(),
         }),
     }
 }
@@ -324,7 +376,10 @@ pub fn write_checkpoint_dir(
 ) -> Result<(), CheckpointError> {
     let parent = target.parent().unwrap_or(Path::new("."));
     std::fs::create_dir_all(parent).map_err(|e| io_err(parent, e))?;
-    let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = target
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
     if tmp.exists() {
         std::fs::remove_dir_all(&tmp).map_err(|e| io_err(&tmp, e))?;
@@ -352,7 +407,9 @@ mod tests {
 
     pub(crate) fn tiny_policy() -> LearnedPolicy {
         let dense = |i: usize, o: usize, s: f32| Dense {
-            weight: (0..i * o).map(|k| s * ((k % 7) as f32 - 3.0) / 10.0).collect(),
+            weight: (0..i * o)
+                .map(|k| s * ((k % 7) as f32 - 3.0) / 10.0)
+                .collect(),
             bias: (0..o).map(|k| k as f32 / 100.0).collect(),
             inputs: i,
             outputs: o,
@@ -378,7 +435,11 @@ mod tests {
                 trainer_state: serde_json::json!({}),
             },
             actor: Mlp {
-                layers: vec![dense(OBS_DIM, 8, 1.0), dense(8, 8, -1.0), dense(8, ACT_DIM, 0.5)],
+                layers: vec![
+                    dense(OBS_DIM, 8, 1.0),
+                    dense(8, 8, -1.0),
+                    dense(8, ACT_DIM, 0.5),
+                ],
             },
             log_std: vec![-0.5; ACT_DIM],
             critic: Mlp {
@@ -402,12 +463,26 @@ mod tests {
         // Foreign format.
         let mut meta = p.meta.clone();
         meta.format = "something-else".into();
-        std::fs::write(ck.join("checkpoint.json"), serde_json::to_vec(&meta).unwrap()).unwrap();
-        assert!(matches!(LearnedPolicy::load(&ck), Err(CheckpointError::Foreign { .. })));
+        std::fs::write(
+            ck.join("checkpoint.json"),
+            serde_json::to_vec(&meta).unwrap(),
+        )
+        .unwrap();
+        assert!(matches!(
+            LearnedPolicy::load(&ck),
+            Err(CheckpointError::Foreign { .. })
+        ));
         // Corrupt weights.
-        std::fs::write(ck.join("checkpoint.json"), serde_json::to_vec(&p.meta).unwrap()).unwrap();
+        std::fs::write(
+            ck.join("checkpoint.json"),
+            serde_json::to_vec(&p.meta).unwrap(),
+        )
+        .unwrap();
         std::fs::write(ck.join("policy.safetensors"), b"garbage").unwrap();
-        assert!(matches!(LearnedPolicy::load(&ck), Err(CheckpointError::Corrupt { .. })));
+        assert!(matches!(
+            LearnedPolicy::load(&ck),
+            Err(CheckpointError::Corrupt { .. })
+        ));
         // Not a run at all.
         assert!(LearnedPolicy::load(dir.path()).is_err());
     }

@@ -12,13 +12,13 @@ pub mod table;
 pub use paper::PaperSchedule;
 pub use rollout::{fly_table, Ending};
 pub use table::ServoTable;
+pub mod evaluate;
+pub mod learned;
 pub mod plot;
 pub mod report;
 pub mod search;
 pub mod sweep;
 pub mod theory;
-pub mod evaluate;
-pub mod learned;
 
 pub use evaluate::Policy;
 pub use learned::LearnedPolicy;

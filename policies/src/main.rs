@@ -3,10 +3,11 @@
 
 use anyhow::{bail, Context, Result};
 use cat_env::{Release, RobotModel};
+use cat_policies::evaluate::{evaluate_many, preset_config, run_episode, EvalStats};
 use cat_policies::report::EvalReport;
 use cat_policies::rollout::{fly_table, Ending};
 use cat_policies::search::{optimize_table, tune_paper, Found, OptimizeConfig, TuneConfig};
-use cat_policies::{PaperSchedule, ServoTable};
+use cat_policies::{LearnedPolicy, PaperSchedule, Policy, ServoTable};
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -44,9 +45,9 @@ impl Common {
 
 #[derive(Subcommand)]
 enum Command {
-    /// One release of a schedule: MODEL.md's figures.
+    /// Evaluate a policy: one release (MODEL.md's figures) or many (their distribution).
     Eval {
-        /// `paper` (the paper's schedule for --beta, --leg-rate) or `table:FILE.csv`.
+        /// `paper` (the paper's schedule for --beta, --leg-rate), `table:FILE.csv`, or a run folder of `train`.
         #[arg(long, default_value = "paper")]
         policy: String,
         /// Swing angle β of the paper schedule, degrees.
@@ -56,8 +57,17 @@ enum Command {
         #[arg(long, default_value_t = 8.0)]
         leg_rate: f64,
         /// No ground: fly to this time, s (the paper's studies use 0.65). Default: the 2 m drop to touch-down.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "episodes")]
         free_fall: Option<f64>,
+        /// Releases to evaluate (more than one: the distribution of the figures).
+        #[arg(long, default_value_t = 1)]
+        episodes: usize,
+        /// Release preset: `paper` (MODEL.md's exact release) or `robust` (randomised).
+        #[arg(long, default_value = "paper")]
+        preset: String,
+        /// Seed of the releases (episode i uses a seed derived from it).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
         /// Print one JSON object instead of a table.
         #[arg(long)]
         json: bool,
@@ -120,15 +130,25 @@ struct SearchArgs {
     json: bool,
 }
 
-fn parse_policy(spec: &str, beta_deg: f64, leg_rate: f64) -> Result<ServoTable> {
+/// A policy from its command-line spec.
+fn parse_policy(spec: &str, beta_deg: f64, leg_rate: f64) -> Result<Box<dyn Policy>> {
     if spec == "paper" {
-        return Ok(PaperSchedule::paper(beta_deg.to_radians(), leg_rate).to_table()?);
+        return Ok(Box::new(
+            PaperSchedule::paper(beta_deg.to_radians(), leg_rate).to_table()?,
+        ));
     }
     if let Some(path) = spec.strip_prefix("table:") {
-        return ServoTable::load(std::path::Path::new(path))
-            .with_context(|| format!("reading servo table {path}"));
+        let t = ServoTable::load(std::path::Path::new(path))
+            .with_context(|| format!("reading servo table {path}"))?;
+        return Ok(Box::new(t));
     }
-    bail!("unknown policy `{spec}`: use `paper` or `table:FILE.csv`")
+    let path = std::path::Path::new(spec);
+    if path.is_dir() {
+        let p =
+            LearnedPolicy::load(path).with_context(|| format!("loading the policy of {spec}"))?;
+        return Ok(Box::new(p));
+    }
+    bail!("unknown policy `{spec}`: use `paper`, `table:FILE.csv` or a run folder of `train`")
 }
 
 fn ending(free_fall: Option<f64>) -> Result<Ending> {
@@ -137,6 +157,37 @@ fn ending(free_fall: Option<f64>) -> Result<Ending> {
         Some(t) if t > 0.0 && t.is_finite() => Ok(Ending::FreeFall { time_s: t }),
         Some(t) => bail!("--free-fall must be a positive time in seconds, got {t}"),
     }
+}
+
+/// The distribution of many releases as a readable table.
+fn stats_table(s: &EvalStats) -> String {
+    let mut out = format!(
+        "{} releases: success (10 deg) {:.1} %, landing-ready {:.1} %\n{:<18} {:>10} {:>10} {:>10} {:>10}\n",
+        s.episodes,
+        100.0 * s.success_rate,
+        100.0 * s.landing_ready_rate,
+        "",
+        "mean",
+        "p5",
+        "p95",
+        "worst"
+    );
+    for (name, d) in [
+        ("flip (deg)", s.flip_deg),
+        ("tilt front (deg)", s.tilt_front_deg),
+        ("tilt back (deg)", s.tilt_back_deg),
+        ("E (J)", s.energy_j),
+        ("W1 (J)", s.w1_j),
+        ("W2 (J)", s.w2_j),
+        ("W7 (J)", s.w7_j),
+        ("touch-down (s)", s.touchdown_s),
+    ] {
+        out += &format!(
+            "{name:<18} {:>10.3} {:>10.3} {:>10.3} {:>10.3}\n",
+            d.mean, d.p5, d.p95, d.max
+        );
+    }
+    out
 }
 
 /// Print a search's best: the eval figures, whether it meets the bound, and
@@ -181,18 +232,48 @@ fn run(cli: Cli) -> Result<()> {
             beta,
             leg_rate,
             free_fall,
+            episodes,
+            preset,
+            seed,
             json,
             common,
         } => {
             let model = common.model()?;
-            let table = parse_policy(&policy, beta, leg_rate)?;
-            let (summary, _) = fly_table(
-                &model,
-                &Release::paper(),
-                &table,
-                ending(free_fall)?,
-                common.max_step,
-            )?;
+            let policy = parse_policy(&policy, beta, leg_rate)?;
+            anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
+            let mut cfg = preset_config(&preset, model)?;
+            cfg.max_step_s = common.max_step;
+            if episodes > 1 {
+                let stats = EvalStats::of(&evaluate_many(policy.as_ref(), &cfg, episodes, seed)?);
+                if json {
+                    println!("{}", serde_json::to_string_pretty(&stats)?);
+                } else {
+                    print!("{}", stats_table(&stats));
+                }
+                return Ok(());
+            }
+            let summary = match (policy.as_table(), free_fall) {
+                (Some(table), Some(_)) | (Some(table), None) if preset == "paper" => {
+                    fly_table(
+                        &model,
+                        &Release::paper(),
+                        table,
+                        ending(free_fall)?,
+                        common.max_step,
+                    )?
+                    .0
+                }
+                (_, Some(_)) => bail!("--free-fall needs an open-loop table on the paper preset"),
+                _ => {
+                    run_episode(
+                        policy.as_ref(),
+                        &cfg,
+                        cat_env::vec_env::derive_seed(seed, 0),
+                        false,
+                    )?
+                    .summary
+                }
+            };
             let report = EvalReport::from(&summary);
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);

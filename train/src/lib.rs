@@ -5,6 +5,6 @@
 //! * [`run`]: a training run: its folder, logs, checkpoints, resume and report.
 
 pub mod ppo;
+pub mod report;
 pub mod run;
 pub mod tensorboard;
-pub mod report;

@@ -58,8 +58,14 @@ fn main() {
 fn run(cli: Cli) -> Result<()> {
     // candle gets one thread (at PPO sizes more are slower), the envs their own pool.
     std::env::set_var("RAYON_NUM_THREADS", "1");
-    let _ = rayon::ThreadPoolBuilder::new().num_threads(1).build_global();
-    let threads = cli.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build_global();
+    let threads = cli.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
     let (mut trainer, dir) = match &cli.resume {
         Some(dir) => (resume(dir, threads)?, dir.clone()),
         None => {
@@ -67,10 +73,9 @@ fn run(cli: Cli) -> Result<()> {
                 Some(p) => RobotModel::load(p)?,
                 None => RobotModel::paper(),
             };
-            let dir = cli
-                .out
-                .clone()
-                .unwrap_or_else(|| PathBuf::from("runs").join(chrono::Local::now().format("%Y%m%d-%H%M%S").to_string()));
+            let dir = cli.out.clone().unwrap_or_else(|| {
+                PathBuf::from("runs").join(chrono::Local::now().format("%Y%m%d-%H%M%S").to_string())
+            });
             anyhow::ensure!(
                 !dir.join("checkpoints").exists(),
                 "{} already holds a run: use --resume {} or another --out",
@@ -78,7 +83,17 @@ fn run(cli: Cli) -> Result<()> {
                 dir.display()
             );
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-            (Trainer::new(cli.ppo.clone(), &cli.preset, model, cli.envs, threads, cli.seed)?, dir)
+            (
+                Trainer::new(
+                    cli.ppo.clone(),
+                    &cli.preset,
+                    model,
+                    cli.envs,
+                    threads,
+                    cli.seed,
+                )?,
+                dir,
+            )
         }
     };
     let total = trainer.num_updates();
@@ -97,7 +112,8 @@ fn run(cli: Cli) -> Result<()> {
         indicatif::ProgressBar::new(trainer.cfg.total_steps)
     };
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps {per_sec} | {msg}").expect("valid template"),
+        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps {per_sec} | {msg}")
+            .expect("valid template"),
     );
     bar.set_position(trainer.global_step);
     let started = Instant::now();

@@ -6,7 +6,8 @@
 //! * GAE(γ, λ), advantages normalised per minibatch;
 //! * the clipped surrogate, a **clipped** value loss, an entropy bonus;
 //! * global gradient-norm clipping, Adam with a linearly annealed learning rate;
-//! * running observation normalisation and reward scaling (saved with the policy);
+//! * running observation normalisation (updated after each rollout with what it
+//!   saw) and reward scaling (saved with the policy);
 //! * time-limit truncation bootstrapped (γ V(final obs) added), not treated as terminal.
 //!
 //! Rollouts act on the host through [`cat_policies::LearnedPolicy`], the same
@@ -18,12 +19,11 @@ use anyhow::{Context, Result};
 use candle_core::{Device, Tensor, Var, D};
 use cat_env::cat_env::{ACT_DIM, OBS_DIM};
 use cat_env::{ActionMode, EnvConfig, Randomization, RobotModel, VecEnv};
-use cat_policies::learned::{CheckpointMeta, LearnedPolicy, CHECKPOINT_FORMAT};
+use cat_policies::learned::{CheckpointMeta, LearnedPolicy, NamedTensors, CHECKPOINT_FORMAT};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
 
 /// Every hyperparameter, its default, and why.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq, clap::Args)]
@@ -46,8 +46,8 @@ pub struct PpoConfig {
     /// GAE λ. 0.95: CleanRL's default.
     #[arg(long, default_value_t = 0.95)]
     pub gae_lambda: f64,
-    /// Minibatches per epoch. 8: minibatches of a few hundred keep candle's per-op cost small.
-    #[arg(long, default_value_t = 8)]
+    /// Minibatches per epoch. 4: minibatches of 128 keep candle's per-op cost small.
+    #[arg(long, default_value_t = 4)]
     pub num_minibatches: usize,
     /// Epochs over each rollout. 10: CleanRL's default.
     #[arg(long, default_value_t = 10)]
@@ -122,7 +122,9 @@ impl RunningMeanStd {
             let bv = col.map(|x| (x - bm) * (x - bm)).sum::<f64>() / rows as f64;
             let tot = self.count + rows as f64;
             let delta = bm - self.mean[i];
-            let m2 = self.var[i] * self.count + bv * rows as f64 + delta * delta * self.count * rows as f64 / tot;
+            let m2 = self.var[i] * self.count
+                + bv * rows as f64
+                + delta * delta * self.count * rows as f64 / tot;
             self.mean[i] += delta * rows as f64 / tot;
             self.var[i] = m2 / tot;
         }
@@ -150,37 +152,61 @@ fn orthogonal(rows: usize, cols: usize, gain: f64, rng: &mut ChaCha8Rng) -> Vec<
         }
     }
     let m = if rows >= cols { q } else { q.transpose() };
-    (0..rows).flat_map(|i| (0..cols).map(move |j| (i, j))).map(|(i, j)| (gain * m[(i, j)]) as f32).collect()
+    (0..rows)
+        .flat_map(|i| (0..cols).map(move |j| (i, j)))
+        .map(|(i, j)| (gain * m[(i, j)]) as f32)
+        .collect()
 }
 
 impl Net {
     /// Fresh networks: orthogonal weights (gain √2 hidden, 0.01 actor head, 1 critic head), zero biases.
     pub fn new(cfg: &PpoConfig, rng: &mut ChaCha8Rng) -> Result<Self> {
         let h = cfg.hidden;
-        let mut t: BTreeMap<String, (Vec<usize>, Vec<f32>)> = BTreeMap::new();
+        let mut t: NamedTensors = NamedTensors::new();
         for (prefix, out, head_gain) in [("actor", ACT_DIM, 0.01), ("critic", 1, 1.0)] {
-            let dims = [(OBS_DIM, h, 2f64.sqrt()), (h, h, 2f64.sqrt()), (h, out, head_gain)];
+            let dims = [
+                (OBS_DIM, h, 2f64.sqrt()),
+                (h, h, 2f64.sqrt()),
+                (h, out, head_gain),
+            ];
             for (k, (i, o, g)) in dims.into_iter().enumerate() {
-                t.insert(format!("{prefix}.{k}.weight"), (vec![o, i], orthogonal(o, i, g, rng)));
+                t.insert(
+                    format!("{prefix}.{k}.weight"),
+                    (vec![o, i], orthogonal(o, i, g, rng)),
+                );
                 t.insert(format!("{prefix}.{k}.bias"), (vec![o], vec![0.0; o]));
             }
         }
-        t.insert("actor.log_std".into(), (vec![ACT_DIM], vec![cfg.init_log_std as f32; ACT_DIM]));
+        t.insert(
+            "actor.log_std".into(),
+            (vec![ACT_DIM], vec![cfg.init_log_std as f32; ACT_DIM]),
+        );
         Self::from_tensors(&t, h)
     }
 
-    pub fn from_tensors(t: &BTreeMap<String, (Vec<usize>, Vec<f32>)>, hidden: usize) -> Result<Self> {
+    pub fn from_tensors(t: &NamedTensors, hidden: usize) -> Result<Self> {
         let mut names = Vec::new();
         let mut vars = Vec::new();
         for (name, (shape, data)) in t {
             names.push(name.clone());
-            vars.push(Var::from_tensor(&Tensor::from_vec(data.clone(), shape.as_slice(), &Device::Cpu)?)?);
+            vars.push(Var::from_tensor(&Tensor::from_vec(
+                data.clone(),
+                shape.as_slice(),
+                &Device::Cpu,
+            )?)?);
         }
-        Ok(Net { names, vars, hidden })
+        Ok(Net {
+            names,
+            vars,
+            hidden,
+        })
     }
 
     fn var(&self, name: &str) -> &Tensor {
-        let i = self.names.binary_search_by(|n| n.as_str().cmp(name)).expect("known parameter name");
+        let i = self
+            .names
+            .binary_search_by(|n| n.as_str().cmp(name))
+            .expect("known parameter name");
         self.vars[i].as_tensor()
     }
 
@@ -203,11 +229,14 @@ impl Net {
     }
 
     /// Named f32 tensors (the layout of `policy.safetensors`).
-    pub fn tensors(&self) -> Result<BTreeMap<String, (Vec<usize>, Vec<f32>)>> {
-        let mut t = BTreeMap::new();
+    pub fn tensors(&self) -> Result<NamedTensors> {
+        let mut t = NamedTensors::new();
         for (n, v) in self.names.iter().zip(&self.vars) {
             let x = v.as_tensor();
-            t.insert(n.clone(), (x.dims().to_vec(), x.flatten_all()?.to_vec1::<f32>()?));
+            t.insert(
+                n.clone(),
+                (x.dims().to_vec(), x.flatten_all()?.to_vec1::<f32>()?),
+            );
         }
         Ok(t)
     }
@@ -228,8 +257,16 @@ impl Adam {
     pub fn new(net: &Net, eps: f64) -> Result<Self> {
         let zeros = |v: &Var| v.as_tensor().zeros_like();
         Ok(Adam {
-            m: net.vars.iter().map(zeros).collect::<candle_core::Result<_>>()?,
-            v: net.vars.iter().map(zeros).collect::<candle_core::Result<_>>()?,
+            m: net
+                .vars
+                .iter()
+                .map(zeros)
+                .collect::<candle_core::Result<_>>()?,
+            v: net
+                .vars
+                .iter()
+                .map(zeros)
+                .collect::<candle_core::Result<_>>()?,
             step: 0,
             eps,
         })
@@ -262,12 +299,46 @@ pub struct UpdateStats {
     pub clip_fraction: f64,
     pub explained_variance: f64,
     pub learning_rate: f64,
+    /// Wall time of the rollout and of the learning phase, s.
+    pub collect_s: f64,
+    pub learn_s: f64,
 }
 
 /// Episodes that ended during a rollout.
 #[derive(Debug, Clone, Default)]
 pub struct RolloutStats {
     pub episodes: Vec<cat_env::EpisodeOutcome>,
+}
+
+/// One rollout, ready to learn from (rows are step-major: row = step × envs + env).
+pub struct Rollout {
+    /// Normalised observations the policy saw, rows × OBS_DIM.
+    pub obs: Vec<f32>,
+    /// Sampled (unclipped) actions, rows × ACT_DIM.
+    pub actions: Vec<f32>,
+    pub log_probs: Vec<f32>,
+    pub advantages: Vec<f32>,
+    pub returns: Vec<f32>,
+    pub values: Vec<f32>,
+    pub stats: RolloutStats,
+    /// Wall time of the rollout, s.
+    pub collect_s: f64,
+}
+
+/// What one environment collected in a rollout (rows are its steps).
+#[derive(Default)]
+struct EnvRollout {
+    raw_obs: Vec<f32>,
+    obs: Vec<f32>,
+    actions: Vec<f32>,
+    log_probs: Vec<f32>,
+    values: Vec<f32>,
+    rewards: Vec<f64>,
+    final_values: Vec<f32>,
+    truncated: Vec<bool>,
+    dones: Vec<bool>,
+    episodes: Vec<(usize, cat_env::EpisodeOutcome)>,
+    last_value: f32,
 }
 
 /// Everything a trainer holds between updates (what a checkpoint saves).
@@ -291,7 +362,8 @@ pub struct Trainer {
 
 /// The environment config of a training preset.
 pub fn env_config(preset: &str, model: RobotModel) -> Result<EnvConfig> {
-    let randomization = Randomization::preset(preset).with_context(|| format!("unknown preset `{preset}`: use paper or robust"))?;
+    let randomization = Randomization::preset(preset)
+        .with_context(|| format!("unknown preset `{preset}`: use paper or robust"))?;
     Ok(EnvConfig {
         model,
         randomization,
@@ -302,9 +374,19 @@ pub fn env_config(preset: &str, model: RobotModel) -> Result<EnvConfig> {
 
 impl Trainer {
     /// A fresh trainer: `n_envs` environments of `preset` on `threads` threads.
-    pub fn new(cfg: PpoConfig, preset: &str, model: RobotModel, n_envs: usize, threads: usize, seed: u64) -> Result<Self> {
+    pub fn new(
+        cfg: PpoConfig,
+        preset: &str,
+        model: RobotModel,
+        n_envs: usize,
+        threads: usize,
+        seed: u64,
+    ) -> Result<Self> {
         anyhow::ensure!(n_envs >= 1, "--envs must be at least 1");
-        anyhow::ensure!(cfg.num_steps >= 1 && cfg.num_minibatches >= 1, "num-steps and num-minibatches must be >= 1");
+        anyhow::ensure!(
+            cfg.num_steps >= 1 && cfg.num_minibatches >= 1,
+            "num-steps and num-minibatches must be >= 1"
+        );
         anyhow::ensure!(
             n_envs * cfg.num_steps >= cfg.num_minibatches,
             "a rollout of {} steps cannot make {} minibatches",
@@ -366,71 +448,119 @@ impl Trainer {
                 "adam_step": self.adam.step,
             }),
         };
-        Ok(LearnedPolicy::from_tensors(meta, &self.net.tensors()?, std::path::Path::new("<trainer>"))?)
+        Ok(LearnedPolicy::from_tensors(
+            meta,
+            &self.net.tensors()?,
+            std::path::Path::new("<trainer>"),
+        )?)
     }
 
     /// One rollout and one learning phase. Returns the episodes that ended and the update's losses.
     pub fn iterate(&mut self) -> Result<(RolloutStats, UpdateStats)> {
+        let mut r = self.collect()?;
+        let t_learn = std::time::Instant::now();
+        let mut upd = self.learn(&r)?;
+        upd.collect_s = r.collect_s;
+        upd.learn_s = t_learn.elapsed().as_secs_f64();
+        self.update += 1;
+        Ok((std::mem::take(&mut r.stats), upd))
+    }
+
+    /// Collect one rollout of `num_steps` steps in every environment, with GAE.
+    pub fn collect(&mut self) -> Result<Rollout> {
         let (n, t_len) = (self.envs.num_envs(), self.cfg.num_steps);
         let batch = n * t_len;
+        let t_collect = std::time::Instant::now();
+        // Weights and observation normalisation are fixed for the rollout; each
+        // env runs its whole rollout in one task with its own random stream, so
+        // the result does not depend on the thread count.
+        let policy = self.policy()?;
+        let std: Vec<f32> = policy.log_std.iter().map(|l| l.exp()).collect();
+        let seeds: Vec<u64> = (0..n).map(|_| self.rng.random()).collect();
+        let log_2pi = (2.0 * std::f64::consts::PI).ln() as f32;
+        let per_env = self.envs.for_each_env(|i, env, obs_row| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seeds[i]);
+            let mut r = EnvRollout::default();
+            for step in 0..t_len {
+                let o: [f32; OBS_DIM] = obs_row.try_into().expect("rows are OBS_DIM long");
+                r.raw_obs.extend_from_slice(&o);
+                let z = policy.normalize(&o);
+                let mean = policy.actor.forward(&z);
+                r.values.push(policy.critic.forward(&z)[0]);
+                r.obs.extend_from_slice(&z);
+                let mut action = [0f32; ACT_DIM];
+                let mut lp = 0.0;
+                for j in 0..ACT_DIM {
+                    let e: f32 = StandardNormal.sample(&mut rng);
+                    let a = mean[j] + std[j] * e;
+                    r.actions.push(a);
+                    action[j] = a.clamp(-1.0, 1.0);
+                    lp += -0.5 * e * e - policy.log_std[j] - 0.5 * log_2pi;
+                }
+                r.log_probs.push(lp);
+                let s = env.step(&action)?;
+                r.rewards.push(s.reward);
+                // Bootstrap through the time limit: the episode would have gone on.
+                r.final_values.push(if s.truncated {
+                    policy.value(&s.obs)
+                } else {
+                    0.0
+                });
+                r.truncated.push(s.truncated);
+                r.dones.push(s.terminated || s.truncated);
+                if let Some(out) = s.info.outcome {
+                    r.episodes.push((step, out));
+                }
+                if s.terminated || s.truncated {
+                    obs_row.copy_from_slice(&env.reset(None)?.0);
+                } else {
+                    obs_row.copy_from_slice(&s.obs);
+                }
+            }
+            let last: [f32; OBS_DIM] = obs_row.try_into().expect("rows are OBS_DIM long");
+            r.last_value = policy.value(&last);
+            Ok(r)
+        })?;
+        self.global_step += batch as u64;
+        // Step-major rows (row = step × n + env), and reward scaling replayed in that order.
         let mut obs_buf = vec![0f32; batch * OBS_DIM];
         let mut act_buf = vec![0f32; batch * ACT_DIM];
         let mut logp_buf = vec![0f32; batch];
         let mut rew_buf = vec![0f32; batch];
         let mut done_buf = vec![0f32; batch];
         let mut val_buf = vec![0f32; batch];
+        let mut raw_obs = vec![0f32; batch * OBS_DIM];
         let mut stats = RolloutStats::default();
-        let mut actions = vec![0f32; n * ACT_DIM];
-        let log_2pi = (2.0 * std::f64::consts::PI).ln() as f32;
-        // The weights do not change during a rollout; the normalisation does.
-        let mut policy = self.policy()?;
         for step in 0..t_len {
-            // Normalisation is updated with what the policy is about to see.
-            self.obs_rms.update(&self.envs.obs);
-            policy.meta.obs_mean.clone_from(&self.obs_rms.mean);
-            policy.meta.obs_var.clone_from(&self.obs_rms.var);
-            let std: Vec<f32> = policy.log_std.iter().map(|l| l.exp()).collect();
-            for i in 0..n {
-                let o: &[f32; OBS_DIM] = self.envs.obs[i * OBS_DIM..(i + 1) * OBS_DIM].try_into()?;
-                let z = policy.normalize(o);
-                let mean = policy.actor.forward(&z);
+            for (i, e) in per_env.iter().enumerate() {
                 let row = step * n + i;
-                obs_buf[row * OBS_DIM..(row + 1) * OBS_DIM].copy_from_slice(&z);
-                val_buf[row] = policy.critic.forward(&z)[0];
-                let mut lp = 0.0;
-                for j in 0..ACT_DIM {
-                    let e: f32 = StandardNormal.sample(&mut self.rng);
-                    let a = mean[j] + std[j] * e;
-                    act_buf[row * ACT_DIM + j] = a;
-                    actions[i * ACT_DIM + j] = a.clamp(-1.0, 1.0);
-                    lp += -0.5 * e * e - policy.log_std[j] - 0.5 * log_2pi;
+                obs_buf[row * OBS_DIM..(row + 1) * OBS_DIM]
+                    .copy_from_slice(&e.obs[step * OBS_DIM..(step + 1) * OBS_DIM]);
+                raw_obs[row * OBS_DIM..(row + 1) * OBS_DIM]
+                    .copy_from_slice(&e.raw_obs[step * OBS_DIM..(step + 1) * OBS_DIM]);
+                act_buf[row * ACT_DIM..(row + 1) * ACT_DIM]
+                    .copy_from_slice(&e.actions[step * ACT_DIM..(step + 1) * ACT_DIM]);
+                logp_buf[row] = e.log_probs[step];
+                val_buf[row] = e.values[step];
+                let mut r = e.rewards[step];
+                if e.truncated[step] {
+                    r += self.cfg.gamma * (e.final_values[step] as f64) * self.reward_scale();
                 }
-                logp_buf[row] = lp;
-            }
-            self.envs.step(&actions)?;
-            self.global_step += n as u64;
-            for i in 0..n {
-                let row = step * n + i;
-                let mut r = self.envs.rewards[i] as f64;
-                if self.envs.truncated[i] {
-                    // Bootstrap through the time limit: the episode would have gone on.
-                    let fo: &[f32; OBS_DIM] = self.envs.final_obs[i * OBS_DIM..(i + 1) * OBS_DIM].try_into()?;
-                    r += self.cfg.gamma * (policy.value(fo) as f64) * self.reward_scale();
-                }
-                let done = self.envs.terminated[i] || self.envs.truncated[i];
                 // Reward scaling by the running std of the discounted return.
                 self.ret_acc[i] = self.ret_acc[i] * self.cfg.gamma + r;
                 self.ret_rms.update(&[self.ret_acc[i] as f32]);
-                if done {
+                if e.dones[step] {
                     self.ret_acc[i] = 0.0;
                 }
-                rew_buf[row] = ((r / self.reward_scale()).clamp(-self.cfg.obs_clip, self.cfg.obs_clip)) as f32;
-                done_buf[row] = if done { 1.0 } else { 0.0 };
-                if let Some(out) = self.envs.final_outcome[i] {
-                    stats.episodes.push(out);
-                }
+                rew_buf[row] =
+                    ((r / self.reward_scale()).clamp(-self.cfg.obs_clip, self.cfg.obs_clip)) as f32;
+                done_buf[row] = if e.dones[step] { 1.0 } else { 0.0 };
             }
         }
+        for e in &per_env {
+            stats.episodes.extend(e.episodes.iter().map(|(_, o)| *o));
+        }
+        self.obs_rms.update(&raw_obs);
         // GAE over the rollout, bootstrapped from the last observation.
         let mut adv = vec![0f32; batch];
         let mut last_gae = vec![0f32; n];
@@ -439,8 +569,7 @@ impl Trainer {
             for i in 0..n {
                 let row = step * n + i;
                 let next_value = if step + 1 == t_len {
-                    let o: &[f32; OBS_DIM] = self.envs.obs[i * OBS_DIM..(i + 1) * OBS_DIM].try_into()?;
-                    policy.value(o)
+                    per_env[i].last_value
                 } else {
                     val_buf[row + n]
                 };
@@ -451,22 +580,41 @@ impl Trainer {
             }
         }
         let returns: Vec<f32> = adv.iter().zip(&val_buf).map(|(a, v)| a + v).collect();
-        let upd = self.learn(&obs_buf, &act_buf, &logp_buf, &adv, &returns, &val_buf)?;
-        self.update += 1;
-        Ok((stats, upd))
+        Ok(Rollout {
+            obs: obs_buf,
+            actions: act_buf,
+            log_probs: logp_buf,
+            advantages: adv,
+            returns,
+            values: val_buf,
+            stats,
+            collect_s: t_collect.elapsed().as_secs_f64(),
+        })
     }
 
     fn reward_scale(&self) -> f64 {
         (self.ret_rms.var[0] + 1e-8).sqrt()
     }
 
-    /// The learning phase: epochs of shuffled minibatches.
-    fn learn(&mut self, obs: &[f32], act: &[f32], logp: &[f32], adv: &[f32], ret: &[f32], val: &[f32]) -> Result<UpdateStats> {
+    /// The learning phase: epochs of shuffled minibatches over a rollout.
+    pub fn learn(&mut self, r: &Rollout) -> Result<UpdateStats> {
+        let (obs, act, logp, adv, ret, val) = (
+            &r.obs,
+            &r.actions,
+            &r.log_probs,
+            &r.advantages,
+            &r.returns,
+            &r.values,
+        );
         let dev = Device::Cpu;
         let b = logp.len();
         let mb = b / self.cfg.num_minibatches;
         let frac = 1.0 - self.update as f64 / self.num_updates() as f64;
-        let lr = if self.cfg.anneal_lr { frac.max(0.0) * self.cfg.learning_rate } else { self.cfg.learning_rate };
+        let lr = if self.cfg.anneal_lr {
+            frac.max(0.0) * self.cfg.learning_rate
+        } else {
+            self.cfg.learning_rate
+        };
         let obs_t = Tensor::from_slice(obs, (b, OBS_DIM), &dev)?;
         let act_t = Tensor::from_slice(act, (b, ACT_DIM), &dev)?;
         let mut s = UpdateStats {
@@ -486,19 +634,36 @@ impl Trainer {
                 let ids = Tensor::from_slice(chunk, chunk.len(), &dev)?;
                 let o = obs_t.index_select(&ids, 0)?;
                 let a = act_t.index_select(&ids, 0)?;
-                let old_lp = Tensor::from_vec(chunk.iter().map(|&k| logp[k as usize]).collect::<Vec<_>>(), chunk.len(), &dev)?;
+                let old_lp = Tensor::from_vec(
+                    chunk.iter().map(|&k| logp[k as usize]).collect::<Vec<_>>(),
+                    chunk.len(),
+                    &dev,
+                )?;
                 let mut mb_adv: Vec<f32> = chunk.iter().map(|&k| adv[k as usize]).collect();
                 let mean = mb_adv.iter().sum::<f32>() / mb_adv.len() as f32;
-                let sd = (mb_adv.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / (mb_adv.len() as f32 - 1.0).max(1.0)).sqrt();
-                mb_adv.iter_mut().for_each(|x| *x = (*x - mean) / (sd + 1e-8));
+                let sd = (mb_adv.iter().map(|x| (x - mean).powi(2)).sum::<f32>()
+                    / (mb_adv.len() as f32 - 1.0).max(1.0))
+                .sqrt();
+                mb_adv
+                    .iter_mut()
+                    .for_each(|x| *x = (*x - mean) / (sd + 1e-8));
                 let adv_t = Tensor::from_vec(mb_adv, chunk.len(), &dev)?;
-                let ret_t = Tensor::from_vec(chunk.iter().map(|&k| ret[k as usize]).collect::<Vec<_>>(), chunk.len(), &dev)?;
-                let val_t = Tensor::from_vec(chunk.iter().map(|&k| val[k as usize]).collect::<Vec<_>>(), chunk.len(), &dev)?;
+                let ret_t = Tensor::from_vec(
+                    chunk.iter().map(|&k| ret[k as usize]).collect::<Vec<_>>(),
+                    chunk.len(),
+                    &dev,
+                )?;
+                let val_t = Tensor::from_vec(
+                    chunk.iter().map(|&k| val[k as usize]).collect::<Vec<_>>(),
+                    chunk.len(),
+                    &dev,
+                )?;
 
                 let mu = self.net.mlp("actor", &o)?;
                 let log_std = self.net.var("actor.log_std").unsqueeze(0)?;
                 let z = (a - &mu)?.broadcast_div(&log_std.exp()?)?;
-                let new_lp = ((z.sqr()? * -0.5)?.broadcast_sub(&log_std)? - 0.5 * log_2pi)?.sum(D::Minus1)?;
+                let new_lp = ((z.sqr()? * -0.5)?.broadcast_sub(&log_std)? - 0.5 * log_2pi)?
+                    .sum(D::Minus1)?;
                 let entropy = (self.net.var("actor.log_std") + 0.5 * (1.0 + log_2pi))?.sum_all()?;
                 let logratio = (&new_lp - &old_lp)?;
                 let ratio = logratio.exp()?;
@@ -509,28 +674,51 @@ impl Trainer {
                 let v_unclipped = (&v - &ret_t)?.sqr()?;
                 let v_clipped = ((&val_t + (&v - &val_t)?.clamp(-c, c)?)? - &ret_t)?.sqr()?;
                 let v_loss = (v_unclipped.maximum(&v_clipped)?.mean_all()? * 0.5)?;
-                let loss = ((&pg_loss - (&entropy * self.cfg.ent_coef)?)? + (&v_loss * self.cfg.vf_coef)?)?;
+                let loss = ((&pg_loss - (&entropy * self.cfg.ent_coef)?)?
+                    + (&v_loss * self.cfg.vf_coef)?)?;
 
                 let grads = loss.backward()?;
                 let mut gs: Vec<Tensor> = self
                     .net
                     .vars
                     .iter()
-                    .map(|v| grads.get(v.as_tensor()).cloned().unwrap_or(v.as_tensor().zeros_like().expect("zeros")))
+                    .map(|v| {
+                        grads
+                            .get(v.as_tensor())
+                            .cloned()
+                            .unwrap_or(v.as_tensor().zeros_like().expect("zeros"))
+                    })
                     .collect();
-                let norm2: f64 = gs.iter().map(|g| g.sqr().and_then(|x| x.sum_all()).and_then(|x| x.to_scalar::<f32>())).sum::<candle_core::Result<f32>>()? as f64;
+                let norm2: f64 = gs
+                    .iter()
+                    .map(|g| {
+                        g.sqr()
+                            .and_then(|x| x.sum_all())
+                            .and_then(|x| x.to_scalar::<f32>())
+                    })
+                    .sum::<candle_core::Result<f32>>()? as f64;
                 let norm = norm2.sqrt();
                 if norm > self.cfg.max_grad_norm {
                     let k = self.cfg.max_grad_norm / (norm + 1e-6);
-                    gs = gs.iter().map(|g| g * k).collect::<candle_core::Result<_>>()?;
+                    gs = gs
+                        .iter()
+                        .map(|g| g * k)
+                        .collect::<candle_core::Result<_>>()?;
                 }
                 self.adam.step(&self.net, &gs, lr)?;
 
                 let lr_v = logratio.to_vec1::<f32>()?;
                 let ra_v = ratio.to_vec1::<f32>()?;
-                let kl = lr_v.iter().zip(&ra_v).map(|(l, r)| (r - 1.0) - l).sum::<f32>() / lr_v.len() as f32;
+                let kl = lr_v
+                    .iter()
+                    .zip(&ra_v)
+                    .map(|(l, r)| (r - 1.0) - l)
+                    .sum::<f32>()
+                    / lr_v.len() as f32;
                 s.approx_kl += kl as f64;
-                s.clip_fraction += ra_v.iter().filter(|r| (**r as f64 - 1.0).abs() > c).count() as f64 / ra_v.len() as f64;
+                s.clip_fraction += ra_v.iter().filter(|r| (**r as f64 - 1.0).abs() > c).count()
+                    as f64
+                    / ra_v.len() as f64;
                 s.policy_loss += pg_loss.to_scalar::<f32>()? as f64;
                 s.value_loss += v_loss.to_scalar::<f32>()? as f64;
                 s.entropy += entropy.to_scalar::<f32>()? as f64;
@@ -540,12 +728,22 @@ impl Trainer {
                 }
             }
         }
-        for x in [&mut s.approx_kl, &mut s.clip_fraction, &mut s.policy_loss, &mut s.value_loss, &mut s.entropy] {
+        for x in [
+            &mut s.approx_kl,
+            &mut s.clip_fraction,
+            &mut s.policy_loss,
+            &mut s.value_loss,
+            &mut s.entropy,
+        ] {
             *x /= n_mb.max(1.0);
         }
         let var_y = variance(ret);
         let resid: Vec<f32> = ret.iter().zip(val).map(|(r, v)| r - v).collect();
-        s.explained_variance = if var_y == 0.0 { f64::NAN } else { 1.0 - variance(&resid) / var_y };
+        s.explained_variance = if var_y == 0.0 {
+            f64::NAN
+        } else {
+            1.0 - variance(&resid) / var_y
+        };
         Ok(s)
     }
 }

@@ -4,7 +4,7 @@
 
 use anyhow::Result;
 use cat_env::FlightSummary;
-use cat_policies::evaluate::{evaluate_many, preset_config, run_episode, EvalStats, Episode};
+use cat_policies::evaluate::{evaluate_many, preset_config, run_episode, Episode, EvalStats};
 use cat_policies::plot::{line_chart, Series};
 use cat_policies::{LearnedPolicy, PaperSchedule, Policy, ServoTable};
 use std::fmt::Write as _;
@@ -12,7 +12,10 @@ use std::path::{Path, PathBuf};
 
 /// The committed baselines (`policies tune-paper --tilt 5`, `policies optimize --tilt 1`).
 fn baseline_path(file: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("results").join(file)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join("results")
+        .join(file)
 }
 
 struct Entry {
@@ -51,7 +54,12 @@ fn robust_row(name: &str, st: &EvalStats) -> String {
 }
 
 /// Evaluate, write `report.md` and the plots into `dir`, and return the report.
-pub fn write_report(learned: &LearnedPolicy, dir: &Path, robust_episodes: usize, train_wall_s: f64) -> Result<String> {
+pub fn write_report(
+    learned: &LearnedPolicy,
+    dir: &Path,
+    robust_episodes: usize,
+    train_wall_s: f64,
+) -> Result<String> {
     let model = learned.meta.model;
     let mut entries = vec![
         Entry {
@@ -82,7 +90,10 @@ pub fn write_report(learned: &LearnedPolicy, dir: &Path, robust_episodes: usize,
         .collect::<Result<_>>()?;
     let robust: Vec<EvalStats> = entries
         .iter()
-        .map(|e| evaluate_many(e.policy.as_ref(), &robust_cfg, robust_episodes, 2024).map(|s| EvalStats::of(&s)))
+        .map(|e| {
+            evaluate_many(e.policy.as_ref(), &robust_cfg, robust_episodes, 2024)
+                .map(|s| EvalStats::of(&s))
+        })
         .collect::<Result<_>>()?;
 
     let mut s = String::new();
@@ -120,12 +131,19 @@ pub fn write_report(learned: &LearnedPolicy, dir: &Path, robust_episodes: usize,
         l.tilt_front_deg,
         l.tilt_back_deg
     );
-    if let Some(k) = entries.iter().position(|e| e.name.starts_with("tune-paper")) {
+    if let Some(k) = entries
+        .iter()
+        .position(|e| e.name.starts_with("tune-paper"))
+    {
         let e_t = exact[k].summary.energy.total_j();
         let _ = writeln!(
             s,
             "- E below the best tune-paper schedule ({e_t:.3} J): **{}** ({:.3} J).",
-            if l.energy.total_j() < e_t { "yes" } else { "no" },
+            if l.energy.total_j() < e_t {
+                "yes"
+            } else {
+                "no"
+            },
             l.energy.total_j()
         );
     }
@@ -134,7 +152,11 @@ pub fn write_report(learned: &LearnedPolicy, dir: &Path, robust_episodes: usize,
         let _ = writeln!(
             s,
             "- E within 10 % of the optimized table ({e_o:.3} J): **{}** ({:+.1} %).",
-            if l.energy.total_j() <= 1.1 * e_o { "yes" } else { "no" },
+            if l.energy.total_j() <= 1.1 * e_o {
+                "yes"
+            } else {
+                "no"
+            },
             100.0 * (l.energy.total_j() / e_o - 1.0)
         );
     }
@@ -163,17 +185,32 @@ fn plot_motion(path: &Path, learned: &Episode, paper: &Episode) -> Result<()> {
         for (k, ep) in [learned, paper].iter().enumerate() {
             series.push(Series {
                 label: &labels[2 * j + k],
-                points: ep.trace.iter().map(|p| (p.t_s, p.joints_rad[j].to_degrees())).collect(),
+                points: ep
+                    .trace
+                    .iter()
+                    .map(|p| (p.t_s, p.joints_rad[j].to_degrees()))
+                    .collect(),
                 markers_only: false,
             });
         }
     }
     // Joint angles of the five servos: one chart, learned and paper alternating.
-    line_chart(path, "Joint angles: learned policy vs the paper's schedule", "time (s)", "angle (deg)", &series)?;
+    line_chart(
+        path,
+        "Joint angles: learned policy vs the paper's schedule",
+        "time (s)",
+        "angle (deg)",
+        &series,
+    )?;
     let rates_path = path.with_file_name("servo_rates.png");
     let rlabels: Vec<String> = names
         .iter()
-        .flat_map(|n| [format!("servo {} learned", &n[1..]), format!("servo {} paper", &n[1..])])
+        .flat_map(|n| {
+            [
+                format!("servo {} learned", &n[1..]),
+                format!("servo {} paper", &n[1..]),
+            ]
+        })
         .collect();
     let mut rs = Vec::new();
     for j in 0..5 {
@@ -190,7 +227,13 @@ fn plot_motion(path: &Path, learned: &Episode, paper: &Episode) -> Result<()> {
             });
         }
     }
-    line_chart(&rates_path, "Servo rate commands: learned vs paper", "time (s)", "servo rate (rad/s)", &rs)?;
+    line_chart(
+        &rates_path,
+        "Servo rate commands: learned vs paper",
+        "time (s)",
+        "servo rate (rad/s)",
+        &rs,
+    )?;
     Ok(())
 }
 
@@ -200,7 +243,10 @@ fn plot_learning_curve(dir: &Path) -> Result<()> {
     let mut succ = Vec::new();
     let mut tilt = Vec::new();
     for line in text.lines().skip(1) {
-        let f: Vec<f64> = line.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
+        let f: Vec<f64> = line
+            .split(',')
+            .map(|x| x.parse().unwrap_or(f64::NAN))
+            .collect();
         if f.len() > 12 && f[2] > 0.0 {
             ret.push((f[1], f[3]));
             succ.push((f[1], 10.0 * f[12]));

@@ -14,10 +14,11 @@ use crate::tensorboard::EventWriter;
 use anyhow::{Context, Result};
 use candle_core::{Device, Tensor};
 use cat_policies::io::write_atomic;
-use cat_policies::learned::{read_safetensors, resolve_checkpoint, safetensors_bytes, write_checkpoint_dir};
+use cat_policies::learned::{
+    read_safetensors, resolve_checkpoint, safetensors_bytes, write_checkpoint_dir, NamedTensors,
+};
 use cat_policies::LearnedPolicy;
 use rand::SeedableRng;
-use std::collections::BTreeMap;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -72,10 +73,14 @@ impl EpisodeMeans {
 impl RunLog {
     /// Open the logs of `dir` (appending to `progress.csv` on resume).
     pub fn open(dir: &Path) -> Result<Self> {
-        let tb = EventWriter::new(dir).with_context(|| format!("creating TensorBoard events in {}", dir.display()))?;
+        let tb = EventWriter::new(dir)
+            .with_context(|| format!("creating TensorBoard events in {}", dir.display()))?;
         let path = dir.join("progress.csv");
         let fresh = !path.exists();
-        let mut csv = std::fs::OpenOptions::new().create(true).append(true).open(&path)?;
+        let mut csv = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)?;
         if fresh {
             writeln!(csv, "{PROGRESS_HEADER}")?;
         }
@@ -83,7 +88,13 @@ impl RunLog {
     }
 
     /// Log one update.
-    pub fn update(&mut self, t: &Trainer, e: &EpisodeMeans, u: &UpdateStats, sps: f64) -> Result<()> {
+    pub fn update(
+        &mut self,
+        t: &Trainer,
+        e: &EpisodeMeans,
+        u: &UpdateStats,
+        sps: f64,
+    ) -> Result<()> {
         let step = t.global_step;
         let mut scalars = vec![
             ("losses/policy_loss", u.policy_loss),
@@ -153,23 +164,38 @@ pub fn checkpoint_name(update: u64) -> String {
 pub fn save_checkpoint(t: &Trainer, run_dir: &Path) -> Result<PathBuf> {
     let mut policy = t.policy()?;
     let (seed, word_pos) = (t.rng.get_seed(), t.rng.get_word_pos());
-    policy.meta.trainer_state["rng_seed_hex"] = seed.iter().map(|b| format!("{b:02x}")).collect::<String>().into();
+    policy.meta.trainer_state["rng_seed_hex"] = seed
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect::<String>()
+        .into();
     policy.meta.trainer_state["rng_word_pos"] = word_pos.to_string().into();
     policy.meta.trainer_state["obs_rms"] = serde_json::to_value(&t.obs_rms)?;
-    let mut opt: BTreeMap<String, (Vec<usize>, Vec<f32>)> = BTreeMap::new();
+    let mut opt: NamedTensors = NamedTensors::new();
     for (i, name) in t.net.names.iter().enumerate() {
         for (kind, x) in [("m", &t.adam.m[i]), ("v", &t.adam.v[i])] {
-            opt.insert(format!("{kind}.{name}"), (x.dims().to_vec(), x.flatten_all()?.to_vec1::<f32>()?));
+            opt.insert(
+                format!("{kind}.{name}"),
+                (x.dims().to_vec(), x.flatten_all()?.to_vec1::<f32>()?),
+            );
         }
     }
     let dir = run_dir.join("checkpoints");
     let name = checkpoint_name(t.update);
     let target = dir.join(&name);
-    write_checkpoint_dir(&target, &policy, &[("optimizer.safetensors", safetensors_bytes(&opt)?)])?;
+    write_checkpoint_dir(
+        &target,
+        &policy,
+        &[("optimizer.safetensors", safetensors_bytes(&opt)?)],
+    )?;
     write_atomic(&dir.join("latest"), name.as_bytes())?;
     let mut old: Vec<PathBuf> = std::fs::read_dir(&dir)?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.is_dir() && p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("update-")))
+        .filter(|p| {
+            p.is_dir()
+                && p.file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with("update-"))
+        })
         .collect();
     old.sort();
     for p in old.iter().rev().skip(2) {
@@ -185,19 +211,29 @@ pub fn resume(run_dir: &Path, threads: usize) -> Result<Trainer> {
     let cfg: PpoConfig = serde_json::from_value(policy.meta.hyperparameters.clone())
         .with_context(|| format!("{}: hyperparameters are not this trainer's", ck.display()))?;
     let st = &policy.meta.trainer_state;
-    let get = |k: &str| st.get(k).with_context(|| format!("{}: trainer_state has no {k}", ck.display()));
+    let get = |k: &str| {
+        st.get(k)
+            .with_context(|| format!("{}: trainer_state has no {k}", ck.display()))
+    };
     let seed: u64 = serde_json::from_value(get("seed")?.clone())?;
     let num_envs: usize = serde_json::from_value(get("num_envs")?.clone())?;
-    let mut t = Trainer::new(cfg.clone(), &policy.meta.preset, policy.meta.model, num_envs, threads, seed)?;
+    let mut t = Trainer::new(
+        cfg.clone(),
+        &policy.meta.preset,
+        policy.meta.model,
+        num_envs,
+        threads,
+        seed,
+    )?;
     let tensors = read_safetensors(&ck.join("policy.safetensors"))?;
     t.net = Net::from_tensors(&tensors, cfg.hidden)?;
     let opt = read_safetensors(&ck.join("optimizer.safetensors"))?;
     let mut adam = Adam::new(&t.net, cfg.adam_eps)?;
     for (i, name) in t.net.names.iter().enumerate() {
         for (kind, slot) in [("m", &mut adam.m[i]), ("v", &mut adam.v[i])] {
-            let (shape, data) = opt
-                .get(&format!("{kind}.{name}"))
-                .with_context(|| format!("{}: optimizer state lacks {kind}.{name}", ck.display()))?;
+            let (shape, data) = opt.get(&format!("{kind}.{name}")).with_context(|| {
+                format!("{}: optimizer state lacks {kind}.{name}", ck.display())
+            })?;
             *slot = Tensor::from_vec(data.clone(), shape.as_slice(), &Device::Cpu)?;
         }
     }
@@ -216,7 +252,12 @@ pub fn resume(run_dir: &Path, threads: usize) -> Result<Trainer> {
     let pos: String = serde_json::from_value(get("rng_word_pos")?.clone())?;
     t.rng.set_word_pos(pos.parse()?);
     // Fresh episodes from a seed of their own: the envs' mid-episode state is not saved.
-    t.envs = cat_env::VecEnv::new(t.env_cfg, num_envs, threads, cat_env::vec_env::derive_seed(seed, t.update))?;
+    t.envs = cat_env::VecEnv::new(
+        t.env_cfg,
+        num_envs,
+        threads,
+        cat_env::vec_env::derive_seed(seed, t.update),
+    )?;
     t.ret_acc = vec![0.0; num_envs];
     Ok(t)
 }

@@ -10,8 +10,14 @@ fn tensorboard_event_accumulator_reads_our_scalars() {
     {
         let mut w = EventWriter::new(dir.path()).unwrap();
         for step in 0..50u64 {
-            w.scalar("charts/episodic_return", step as f32 * 0.5 - 3.0, step * 100).unwrap();
-            w.scalar("losses/value_loss", 1.0 / (1.0 + step as f32), step * 100).unwrap();
+            w.scalar(
+                "charts/episodic_return",
+                step as f32 * 0.5 - 3.0,
+                step * 100,
+            )
+            .unwrap();
+            w.scalar("losses/value_loss", 1.0 / (1.0 + step as f32), step * 100)
+                .unwrap();
         }
     }
     let script = r#"
@@ -38,9 +44,18 @@ for tag in tags:
         out.status.success(),
         "TensorBoard could not read the events (is it installed? `pip install tensorboard`):\n{stderr}"
     );
-    assert!(stdout.contains("TAGS charts/episodic_return,losses/value_loss"), "{stdout}");
+    assert!(
+        stdout.contains("TAGS charts/episodic_return,losses/value_loss"),
+        "{stdout}"
+    );
     assert!(stdout.contains("N charts/episodic_return 50"), "{stdout}");
-    assert!(stdout.contains("LAST charts/episodic_return 4900 21.5"), "{stdout}");
+    assert!(
+        stdout.contains("LAST charts/episodic_return 4900 21.5"),
+        "{stdout}"
+    );
     assert!(stdout.contains("FIRST losses/value_loss 0 1.0"), "{stdout}");
-    assert!(stdout.contains("LAST losses/value_loss 4900 0.019999999552965164"), "{stdout}");
+    assert!(
+        stdout.contains("LAST losses/value_loss 4900 0.019999999552965164"),
+        "{stdout}"
+    );
 }
