@@ -12,7 +12,7 @@
 use crate::metrics::LANDING_READY_DEG;
 
 /// Every weight of the reward, with its default and why.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RewardConfig {
     /// Per joule of servo work. 2.5/J: a joule outweighs ~1.6° of tilt near 1°, so
     /// precision stays worth paying for but wasted work is not.

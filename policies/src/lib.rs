@@ -22,3 +22,4 @@ pub mod theory;
 
 pub use evaluate::Policy;
 pub use learned::LearnedPolicy;
+pub mod export;

@@ -74,6 +74,33 @@ enum Command {
         #[command(flatten)]
         common: Common,
     },
+    /// Export a trained policy for the robot's STM32 firmware.
+    Export {
+        /// A run folder of `train` (or one of its checkpoint folders).
+        #[arg(long)]
+        policy: PathBuf,
+        /// `c` (open-loop table header), `csv` (the table format eval reads), `json`,
+        /// `c-net` (closed-loop actor, float32) or `c-net-int8` (int8 weights).
+        #[arg(long)]
+        format: String,
+        /// Output file (written atomically).
+        #[arg(long)]
+        out: PathBuf,
+        /// Flash budget of the open-loop table arrays, bytes.
+        #[arg(long, default_value_t = 1024)]
+        flash_budget: usize,
+        /// Emit hobby-servo pulse widths too: pulse centre, µs (needs --pulse-us-per-rad-s).
+        #[arg(long, requires = "pulse_us_per_rad_s")]
+        pulse_center_us: Option<f64>,
+        /// Pulse width per rad/s of servo rate, µs.
+        #[arg(long, requires = "pulse_center_us")]
+        pulse_us_per_rad_s: Option<f64>,
+        /// Shortest and longest pulse, µs.
+        #[arg(long, default_value_t = 1000.0)]
+        pulse_min_us: f64,
+        #[arg(long, default_value_t = 2000.0)]
+        pulse_max_us: f64,
+    },
     /// The paper's Section III studies on the exact model: CSV, PNG and summary.md.
     Sweep {
         /// Output folder.
@@ -280,6 +307,50 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 print!("{}", report.to_table());
             }
+        }
+        Command::Export {
+            policy,
+            format,
+            out,
+            flash_budget,
+            pulse_center_us,
+            pulse_us_per_rad_s,
+            pulse_min_us,
+            pulse_max_us,
+        } => {
+            use cat_policies::export::*;
+            let formats = ["c", "csv", "json", "c-net", "c-net-int8"];
+            anyhow::ensure!(
+                formats.contains(&format.as_str()),
+                "unknown format `{format}`: use one of {formats:?}"
+            );
+            let p = LearnedPolicy::load(&policy)
+                .with_context(|| format!("loading the policy of {}", policy.display()))?;
+            let h = hashes(&p);
+            let period = 1.0 / p.meta.control_hz;
+            let pulse = pulse_center_us
+                .zip(pulse_us_per_rad_s)
+                .map(|(c, k)| PulseMapping {
+                    center_us: c,
+                    us_per_rad_s: k,
+                    min_us: pulse_min_us,
+                    max_us: pulse_max_us,
+                });
+            let text = match format.as_str() {
+                "c-net" => network_c(&p, false, h),
+                "c-net-int8" => network_c(&p, true, h),
+                _ => {
+                    let (table, _) = open_loop_table(&p)?;
+                    match format.as_str() {
+                        "c" => table_header_c(&table, period, h, pulse.as_ref(), flash_budget)?,
+                        "csv" => quantized(&table).to_csv_string(),
+                        _ => table_json(&table, period, h),
+                    }
+                }
+            };
+            cat_policies::io::write_atomic(&out, text.as_bytes())
+                .with_context(|| format!("writing {}", out.display()))?;
+            eprintln!("wrote {}", out.display());
         }
         Command::Sweep { out, common } => {
             let model = common.model()?;

@@ -140,3 +140,55 @@ pub fn heat_map(
     root.present()?;
     Ok(())
 }
+
+/// A column of line charts sharing the x axis, one per `(y_label, series)`, as PNG.
+pub fn panels(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    panels: &[(&str, Vec<Series>)],
+) -> anyhow::Result<()> {
+    let h = 220 * panels.len() as u32 + 60;
+    let root = BitMapBackend::new(path, (900, h)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 24))?;
+    let areas = root.split_evenly((panels.len(), 1));
+    let x_all: Vec<(f64, f64)> = panels
+        .iter()
+        .flat_map(|(_, s)| s.iter().flat_map(|s| s.points.iter().copied()))
+        .collect();
+    let x0 = x_all.iter().map(|p| p.0).fold(f64::MAX, f64::min);
+    let x1 = x_all.iter().map(|p| p.0).fold(f64::MIN, f64::max);
+    for (area, (y_label, series)) in areas.iter().zip(panels) {
+        let ((_, _), (y0, y1)) = bounds(series);
+        let mut chart = ChartBuilder::on(area)
+            .margin(8)
+            .x_label_area_size(35)
+            .y_label_area_size(65)
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(*y_label)
+            .label_style(("sans-serif", 14))
+            .draw()?;
+        for (k, s) in series.iter().enumerate() {
+            let c = COLORS[k % COLORS.len()];
+            chart
+                .draw_series(LineSeries::new(s.points.clone(), c.stroke_width(2)))?
+                .label(s.label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()?;
+    }
+    root.present()?;
+    Ok(())
+}

@@ -44,6 +44,12 @@ struct Cli {
     /// No progress bar (for logs).
     #[arg(long)]
     quiet: bool,
+    /// Reward per joule of servo work (see cat_env::reward::RewardConfig).
+    #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().energy_per_j)]
+    energy_weight: f64,
+    /// Reward weight of a landing-ready shape.
+    #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().ready)]
+    ready_weight: f64,
     #[command(flatten)]
     ppo: PpoConfig,
 }
@@ -83,17 +89,21 @@ fn run(cli: Cli) -> Result<()> {
                 dir.display()
             );
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-            (
-                Trainer::new(
-                    cli.ppo.clone(),
-                    &cli.preset,
-                    model,
-                    cli.envs,
-                    threads,
-                    cli.seed,
-                )?,
-                dir,
-            )
+            let reward = cat_env::reward::RewardConfig {
+                energy_per_j: cli.energy_weight,
+                ready: cli.ready_weight,
+                ..Default::default()
+            };
+            let trainer = Trainer::with_reward(
+                cli.ppo.clone(),
+                &cli.preset,
+                model,
+                reward,
+                cli.envs,
+                threads,
+                cli.seed,
+            )?;
+            (trainer, dir)
         }
     };
     let total = trainer.num_updates();

@@ -228,6 +228,11 @@ impl Net {
         Ok(h)
     }
 
+    /// The actor's mean action for a batch of normalised observations (rows × OBS_DIM).
+    pub fn actor_mean(&self, obs: &Tensor) -> Result<Tensor> {
+        self.mlp("actor", obs)
+    }
+
     /// Named f32 tensors (the layout of `policy.safetensors`).
     pub fn tensors(&self) -> Result<NamedTensors> {
         let mut t = NamedTensors::new();
@@ -373,11 +378,26 @@ pub fn env_config(preset: &str, model: RobotModel) -> Result<EnvConfig> {
 }
 
 impl Trainer {
-    /// A fresh trainer: `n_envs` environments of `preset` on `threads` threads.
+    /// A fresh trainer: `n_envs` environments of `preset` on `threads` threads,
+    /// with the default reward.
     pub fn new(
         cfg: PpoConfig,
         preset: &str,
         model: RobotModel,
+        n_envs: usize,
+        threads: usize,
+        seed: u64,
+    ) -> Result<Self> {
+        let reward = cat_env::reward::RewardConfig::default();
+        Self::with_reward(cfg, preset, model, reward, n_envs, threads, seed)
+    }
+
+    /// A fresh trainer with reward weights of its own.
+    pub fn with_reward(
+        cfg: PpoConfig,
+        preset: &str,
+        model: RobotModel,
+        reward: cat_env::reward::RewardConfig,
         n_envs: usize,
         threads: usize,
         seed: u64,
@@ -393,7 +413,8 @@ impl Trainer {
             n_envs * cfg.num_steps,
             cfg.num_minibatches
         );
-        let env_cfg = env_config(preset, model)?;
+        let mut env_cfg = env_config(preset, model)?;
+        env_cfg.reward = reward;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let net = Net::new(&cfg, &mut rng)?;
         let adam = Adam::new(&net, cfg.adam_eps)?;
@@ -446,6 +467,7 @@ impl Trainer {
                 "ret_rms": self.ret_rms,
                 "ret_acc": self.ret_acc,
                 "adam_step": self.adam.step,
+                "reward": self.env_cfg.reward,
             }),
         };
         Ok(LearnedPolicy::from_tensors(

@@ -5,7 +5,7 @@
 use anyhow::Result;
 use cat_env::FlightSummary;
 use cat_policies::evaluate::{evaluate_many, preset_config, run_episode, Episode, EvalStats};
-use cat_policies::plot::{line_chart, Series};
+use cat_policies::plot::{line_chart, panels, Series};
 use cat_policies::{LearnedPolicy, PaperSchedule, Policy, ServoTable};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -174,67 +174,73 @@ pub fn write_report(
     Ok(s)
 }
 
+/// Joint angles (`motion.png`) and servo commands (`servo_rates.png`), one panel
+/// per servo, the learned policy beside the paper's schedule.
 fn plot_motion(path: &Path, learned: &Episode, paper: &Episode) -> Result<()> {
-    let names = ["q2", "q3", "q5", "q7", "q9"];
-    let mut series = Vec::new();
-    let labels: Vec<String> = names
+    let joints = [
+        "q2 fore legs",
+        "q3 hind legs",
+        "q5 front twist",
+        "q7 waist",
+        "q9 back twist",
+    ];
+    let angle_panels: Vec<(&str, Vec<Series>)> = joints
         .iter()
-        .flat_map(|n| [format!("{n} learned (deg)"), format!("{n} paper (deg)")])
-        .collect();
-    for (j, _) in names.iter().enumerate() {
-        for (k, ep) in [learned, paper].iter().enumerate() {
-            series.push(Series {
-                label: &labels[2 * j + k],
+        .enumerate()
+        .map(|(j, name)| {
+            let s = |label: &'static str, ep: &Episode| Series {
+                label,
                 points: ep
                     .trace
                     .iter()
                     .map(|p| (p.t_s, p.joints_rad[j].to_degrees()))
                     .collect(),
                 markers_only: false,
-            });
-        }
-    }
-    // Joint angles of the five servos: one chart, learned and paper alternating.
-    line_chart(
+            };
+            (
+                *name,
+                vec![s("learned (deg)", learned), s("paper (deg)", paper)],
+            )
+        })
+        .collect();
+    panels(
         path,
         "Joint angles: learned policy vs the paper's schedule",
         "time (s)",
-        "angle (deg)",
-        &series,
+        &angle_panels,
     )?;
-    let rates_path = path.with_file_name("servo_rates.png");
-    let rlabels: Vec<String> = names
+    let servos = [
+        "servo 2 (rad/s)",
+        "servo 3 (rad/s)",
+        "servo 5 (rad/s)",
+        "servo 7 (rad/s)",
+        "servo 9 (rad/s)",
+    ];
+    let rate_panels: Vec<(&str, Vec<Series>)> = servos
         .iter()
-        .flat_map(|n| {
-            [
-                format!("servo {} learned", &n[1..]),
-                format!("servo {} paper", &n[1..]),
-            ]
+        .enumerate()
+        .map(|(j, name)| {
+            let s = |label: &'static str, ep: &Episode| {
+                let mut pts = Vec::new();
+                for w in ep.trace.windows(2) {
+                    pts.push((w[0].t_s, w[0].servo_rates[j]));
+                    pts.push((w[1].t_s, w[0].servo_rates[j]));
+                }
+                Series {
+                    label,
+                    points: pts,
+                    markers_only: false,
+                }
+            };
+            (*name, vec![s("learned", learned), s("paper", paper)])
         })
         .collect();
-    let mut rs = Vec::new();
-    for j in 0..5 {
-        for (k, ep) in [learned, paper].iter().enumerate() {
-            let mut pts = Vec::new();
-            for w in ep.trace.windows(2) {
-                pts.push((w[0].t_s, w[0].servo_rates[j]));
-                pts.push((w[1].t_s, w[0].servo_rates[j]));
-            }
-            rs.push(Series {
-                label: &rlabels[2 * j + k],
-                points: pts,
-                markers_only: false,
-            });
-        }
-    }
-    line_chart(
-        &rates_path,
+    panels(
+        &path.with_file_name("servo_rates.png"),
         "Servo rate commands: learned vs paper",
         "time (s)",
-        "servo rate (rad/s)",
-        &rs,
-    )?;
-    Ok(())
+        &rate_panels,
+    )
 }
 
 fn plot_learning_curve(dir: &Path) -> Result<()> {

@@ -217,10 +217,12 @@ pub fn resume(run_dir: &Path, threads: usize) -> Result<Trainer> {
     };
     let seed: u64 = serde_json::from_value(get("seed")?.clone())?;
     let num_envs: usize = serde_json::from_value(get("num_envs")?.clone())?;
-    let mut t = Trainer::new(
+    let reward: cat_env::reward::RewardConfig = serde_json::from_value(get("reward")?.clone())?;
+    let mut t = Trainer::with_reward(
         cfg.clone(),
         &policy.meta.preset,
         policy.meta.model,
+        reward,
         num_envs,
         threads,
         seed,
