@@ -3,8 +3,8 @@
 //! Per control step: `−energy_per_j × ΔE`, the servo work done in the step.
 //! At touch-down (terminal), with the tilts of both halves and the shape:
 //! `upright × ½(cos tilt_F + cos tilt_B)` (+upright on the feet, −upright on
-//! the back), `precise × ½(exp(−tilt_F/scale) + exp(−tilt_B/scale))` for the
-//! last degrees, `ready × readiness` (1 when legs and waist are within 10° of
+//! the back), `precise × exp(−max(tilt_F, tilt_B)/scale)` for the last
+//! degrees, `ready × readiness` (1 when legs and waist are within 10° of
 //! landing shape, falling linearly to 0 at 180° beyond), `feet_first` when a leg touches first,
 //! and `success` when MODEL.md's success holds. A truncated episode (no
 //! landing before the time limit) gets no terminal term.
@@ -19,7 +19,8 @@ pub struct RewardConfig {
     pub energy_per_j: f64,
     /// Scale of the cosine attitude term. 10: dominates energy, so upright always beats cheap.
     pub upright: f64,
-    /// Scale of the sharp attitude term. 5: rewards the last degrees that the cosine barely sees.
+    /// Scale of the sharp attitude term, on the worse half. 5: rewards the last degrees
+    /// that the cosine barely sees, and cannot be earned by one half alone.
     pub precise: f64,
     /// Tilt scale of the sharp term, degrees. 2°: most of it is earned inside 5°.
     pub precise_scale_deg: f64,
@@ -28,7 +29,8 @@ pub struct RewardConfig {
     pub ready: f64,
     /// A leg is the first body to touch. 1: a tie-breaker toward feet-first landings.
     pub feet_first: f64,
-    /// MODEL.md success (both tilts ≤ `success_tilt_deg`, landing-ready). 5: the goal itself.
+    /// MODEL.md success (both tilts ≤ `success_tilt_deg`, landing-ready). 20: more than any
+    /// energy saving is worth, so energy only ranks landings that succeed.
     pub success: f64,
     /// Tilt bound of the success bonus, degrees. 10°: MODEL.md's default.
     pub success_tilt_deg: f64,
@@ -43,7 +45,7 @@ impl Default for RewardConfig {
             precise_scale_deg: 2.0,
             ready: 10.0,
             feet_first: 1.0,
-            success: 5.0,
+            success: 20.0,
             success_tilt_deg: 10.0,
         }
     }
@@ -128,5 +130,13 @@ mod tests {
         assert!(side_free > back_free);
         // Precise beats merely upright.
         assert!(total(&landing(0.5, true), 3.0) > total(&landing(8.0, true), 3.0));
+        // A costly success beats a cheap landing with one half tipped over.
+        let tipped = Landing {
+            tilt_front_deg: 0.1,
+            tilt_back_deg: 45.0,
+            joints_rad: [0.0; 5],
+            feet_first: true,
+        };
+        assert!(total(&landing(1.0, true), 6.0) > r.terminal(&tipped) + r.energy_cost(0.5));
     }
 }

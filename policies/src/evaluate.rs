@@ -12,6 +12,9 @@ use crate::table::ServoTable;
 use cat_env::cat_env::{ACT_DIM, OBS_DIM};
 use cat_env::vec_env::derive_seed;
 use cat_env::{ActionMode, CatEnv, EnvConfig, FlightSummary, Randomization, RobotModel};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution as _, StandardNormal};
 use rayon::prelude::*;
 
 /// A policy: what the servos are told, given what the robot senses.
@@ -22,6 +25,16 @@ pub trait Policy: Send + Sync {
     /// The open-loop table, if the policy is one (evaluated exactly).
     fn as_table(&self) -> Option<&ServoTable> {
         None
+    }
+    /// A sampled command for stochastic evaluation (default: the deterministic one).
+    fn sample(
+        &self,
+        t_s: f64,
+        obs: &[f32; OBS_DIM],
+        model: &RobotModel,
+        _rng: &mut ChaCha8Rng,
+    ) -> [f64; ACT_DIM] {
+        self.servo_rates(t_s, obs, model)
     }
 }
 
@@ -39,6 +52,21 @@ impl Policy for LearnedPolicy {
     fn servo_rates(&self, _t_s: f64, obs: &[f32; OBS_DIM], model: &RobotModel) -> [f64; ACT_DIM] {
         let a = self.action_mean(obs);
         std::array::from_fn(|j| (a[j] as f64).clamp(-1.0, 1.0) * model.servos.rate_limit_rad_s[j])
+    }
+    /// The Gaussian policy's sample, clipped and scaled like the mean.
+    fn sample(
+        &self,
+        _t_s: f64,
+        obs: &[f32; OBS_DIM],
+        model: &RobotModel,
+        rng: &mut ChaCha8Rng,
+    ) -> [f64; ACT_DIM] {
+        let a = self.action_mean(obs);
+        std::array::from_fn(|j| {
+            let e: f64 = StandardNormal.sample(rng);
+            let v = a[j] as f64 + (self.log_std[j] as f64).exp() * e;
+            v.clamp(-1.0, 1.0) * model.servos.rate_limit_rad_s[j]
+        })
     }
 }
 
@@ -78,6 +106,18 @@ pub fn run_episode(
     seed: u64,
     with_trace: bool,
 ) -> anyhow::Result<Episode> {
+    run_episode_with(policy, cfg, seed, with_trace, false)
+}
+
+/// [`run_episode`], with sampled actions when `stochastic` (seeded from `seed`).
+pub fn run_episode_with(
+    policy: &dyn Policy,
+    cfg: &EnvConfig,
+    seed: u64,
+    with_trace: bool,
+    stochastic: bool,
+) -> anyhow::Result<Episode> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_a5a5);
     let mut env = CatEnv::new(*cfg)?;
     let (mut obs, info) = env.reset(Some(seed))?;
     if let Some(table) = policy.as_table() {
@@ -114,7 +154,11 @@ pub fn run_episode(
     let mut trace = Vec::new();
     loop {
         let t = env.flight().time_s();
-        let rates = policy.servo_rates(t, &obs, &info.model);
+        let rates = if stochastic {
+            policy.sample(t, &obs, &info.model, &mut rng)
+        } else {
+            policy.servo_rates(t, &obs, &info.model)
+        };
         if with_trace {
             trace.push(TracePoint {
                 t_s: t,
@@ -149,10 +193,48 @@ pub fn evaluate_many(
     n: usize,
     seed: u64,
 ) -> anyhow::Result<Vec<FlightSummary>> {
+    evaluate_many_with(policy, cfg, n, seed, false)
+}
+
+/// [`evaluate_many`], with sampled actions when `stochastic`.
+pub fn evaluate_many_with(
+    policy: &dyn Policy,
+    cfg: &EnvConfig,
+    n: usize,
+    seed: u64,
+    stochastic: bool,
+) -> anyhow::Result<Vec<FlightSummary>> {
     (0..n)
         .into_par_iter()
-        .map(|i| run_episode(policy, cfg, derive_seed(seed, i as u64), false).map(|e| e.summary))
+        .map(|i| {
+            run_episode_with(policy, cfg, derive_seed(seed, i as u64), false, stochastic)
+                .map(|e| e.summary)
+        })
         .collect()
+}
+
+/// One CSV row per episode.
+pub fn episodes_csv(s: &[FlightSummary]) -> String {
+    let mut out = String::from(
+        "episode,flip_deg,tilt_front_deg,tilt_back_deg,landing_ready,success,energy_j,w1_j,w2_j,w7_j,t_end_s,first_contact\n",
+    );
+    for (i, x) in s.iter().enumerate() {
+        out += &format!(
+            "{i},{:.6},{:.6},{:.6},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{}\n",
+            x.flip_deg,
+            x.tilt_front_deg,
+            x.tilt_back_deg,
+            x.landing_ready,
+            x.success(10.0),
+            x.energy.total_j(),
+            x.energy.w1_j(),
+            x.energy.w2_j(),
+            x.energy.w7_j(),
+            x.t_end_s,
+            x.touchdown.map(|t| t.body_name()).unwrap_or("none")
+        );
+    }
+    out
 }
 
 /// Distribution of one figure over episodes.

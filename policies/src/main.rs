@@ -3,7 +3,9 @@
 
 use anyhow::{bail, Context, Result};
 use cat_env::{Release, RobotModel};
-use cat_policies::evaluate::{evaluate_many, preset_config, run_episode, EvalStats};
+use cat_policies::evaluate::{
+    episodes_csv, evaluate_many_with, preset_config, run_episode_with, EvalStats,
+};
 use cat_policies::report::EvalReport;
 use cat_policies::rollout::{fly_table, Ending};
 use cat_policies::search::{optimize_table, tune_paper, Found, OptimizeConfig, TuneConfig};
@@ -68,6 +70,15 @@ enum Command {
         /// Seed of the releases (episode i uses a seed derived from it).
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// A learned policy samples its actions instead of taking the mean.
+        #[arg(long)]
+        stochastic: bool,
+        /// With --episodes: write one row per episode to this CSV file.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+        /// With --episodes: write a PNG histogram of the landing tilt (worse half) here.
+        #[arg(long)]
+        histogram: Option<PathBuf>,
         /// Print one JSON object instead of a table.
         #[arg(long)]
         json: bool,
@@ -262,6 +273,9 @@ fn run(cli: Cli) -> Result<()> {
             episodes,
             preset,
             seed,
+            stochastic,
+            csv,
+            histogram,
             json,
             common,
         } => {
@@ -270,8 +284,22 @@ fn run(cli: Cli) -> Result<()> {
             anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
             let mut cfg = preset_config(&preset, model)?;
             cfg.max_step_s = common.max_step;
-            if episodes > 1 {
-                let stats = EvalStats::of(&evaluate_many(policy.as_ref(), &cfg, episodes, seed)?);
+            if episodes > 1 || csv.is_some() || histogram.is_some() {
+                let all = evaluate_many_with(policy.as_ref(), &cfg, episodes, seed, stochastic)?;
+                if let Some(p) = &csv {
+                    cat_policies::io::write_atomic(p, episodes_csv(&all).as_bytes())?;
+                    eprintln!("wrote {}", p.display());
+                }
+                if let Some(p) = &histogram {
+                    let worst: Vec<f64> = all
+                        .iter()
+                        .map(|s| s.tilt_front_deg.max(s.tilt_back_deg))
+                        .collect();
+                    let title = format!("Landing tilt, worse half, {episodes} releases ({preset})");
+                    cat_policies::plot::histogram(p, &title, "landing tilt (deg)", &worst, 36)?;
+                    eprintln!("wrote {}", p.display());
+                }
+                let stats = EvalStats::of(&all);
                 if json {
                     println!("{}", serde_json::to_string_pretty(&stats)?);
                 } else {
@@ -292,13 +320,8 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 (_, Some(_)) => bail!("--free-fall needs an open-loop table on the paper preset"),
                 _ => {
-                    run_episode(
-                        policy.as_ref(),
-                        &cfg,
-                        cat_env::vec_env::derive_seed(seed, 0),
-                        false,
-                    )?
-                    .summary
+                    let seed = cat_env::vec_env::derive_seed(seed, 0);
+                    run_episode_with(policy.as_ref(), &cfg, seed, false, stochastic)?.summary
                 }
             };
             let report = EvalReport::from(&summary);

@@ -192,3 +192,45 @@ pub fn panels(
     root.present()?;
     Ok(())
 }
+
+/// A histogram of `values` in `bins` equal bins, as PNG.
+pub fn histogram(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    values: &[f64],
+    bins: usize,
+) -> anyhow::Result<()> {
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let lo = values.iter().copied().fold(f64::MAX, f64::min).min(0.0);
+    let hi = values
+        .iter()
+        .copied()
+        .fold(f64::MIN, f64::max)
+        .max(lo + 1e-9);
+    let width = (hi - lo) / bins as f64;
+    let mut counts = vec![0u32; bins];
+    for v in values {
+        counts[(((v - lo) / width) as usize).min(bins - 1)] += 1;
+    }
+    let top = counts.iter().copied().max().unwrap_or(1);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(lo..hi, 0u32..top + top / 10 + 1)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc("releases")
+        .label_style(("sans-serif", 15))
+        .draw()?;
+    chart.draw_series(counts.iter().enumerate().map(|(k, &c)| {
+        let x0 = lo + k as f64 * width;
+        Rectangle::new([(x0, 0), (x0 + width, c)], COLORS[0].mix(0.8).filled())
+    }))?;
+    root.present()?;
+    Ok(())
+}
