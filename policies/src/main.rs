@@ -73,6 +73,9 @@ enum Command {
         /// A learned policy samples its actions instead of taking the mean.
         #[arg(long)]
         stochastic: bool,
+        /// Evaluate a learned policy's actor with int8 weights, as `export --format c-net-int8` writes it.
+        #[arg(long)]
+        int8: bool,
         /// With --episodes: write one row per episode to this CSV file.
         #[arg(long)]
         csv: Option<PathBuf>,
@@ -274,13 +277,20 @@ fn run(cli: Cli) -> Result<()> {
             preset,
             seed,
             stochastic,
+            int8,
             csv,
             histogram,
             json,
             common,
         } => {
             let model = common.model()?;
-            let policy = parse_policy(&policy, beta, leg_rate)?;
+            let policy: Box<dyn Policy> = if int8 {
+                let p = LearnedPolicy::load(std::path::Path::new(&policy))
+                    .with_context(|| format!("--int8 needs a run folder of `train`: {policy}"))?;
+                Box::new(cat_policies::export::int8_policy(&p))
+            } else {
+                parse_policy(&policy, beta, leg_rate)?
+            };
             anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
             let mut cfg = preset_config(&preset, model)?;
             cfg.max_step_s = common.max_step;
