@@ -554,6 +554,11 @@ impl CatEnv {
         (self.flight.com_position_at(t + dt).z - self.flight.com_position_at(t - dt).z) / (2.0 * dt)
     }
 
+    /// Change the reward weights (from the next step on): for curricula.
+    pub fn set_reward(&mut self, reward: RewardConfig) {
+        self.cfg.reward = reward;
+    }
+
     /// The flight underneath (read-only).
     pub fn flight(&self) -> &Flight {
         &self.flight

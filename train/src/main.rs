@@ -44,9 +44,6 @@ struct Cli {
     /// No progress bar (for logs).
     #[arg(long)]
     quiet: bool,
-    /// Reward per joule of servo work (see cat_env::reward::RewardConfig).
-    #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().energy_per_j)]
-    energy_weight: f64,
     /// Reward weight of a landing-ready shape.
     #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().ready)]
     ready_weight: f64,
@@ -90,7 +87,6 @@ fn run(cli: Cli) -> Result<()> {
             );
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
             let reward = cat_env::reward::RewardConfig {
-                energy_per_j: cli.energy_weight,
                 ready: cli.ready_weight,
                 ..Default::default()
             };

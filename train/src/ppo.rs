@@ -79,6 +79,13 @@ pub struct PpoConfig {
     /// Adam ε. 1e-5: CleanRL's.
     #[arg(long, default_value_t = 1e-5)]
     pub adam_eps: f64,
+    /// Energy weight (reward per J) at the start of training. 1: light enough that
+    /// an upright, landing-ready landing is found before work is squeezed out.
+    #[arg(long, default_value_t = 1.0)]
+    pub energy_weight_start: f64,
+    /// Energy weight at the end, reached linearly. 2.5: see the reward's `energy_per_j`.
+    #[arg(long, default_value_t = 2.5)]
+    pub energy_weight_end: f64,
 }
 
 impl Default for PpoConfig {
@@ -488,8 +495,21 @@ impl Trainer {
         Ok((std::mem::take(&mut r.stats), upd))
     }
 
+    /// The energy weight of the curriculum at this update.
+    pub fn energy_weight(&self) -> f64 {
+        let frac = (self.update as f64 / self.num_updates().max(1) as f64).min(1.0);
+        self.cfg.energy_weight_start
+            + frac * (self.cfg.energy_weight_end - self.cfg.energy_weight_start)
+    }
+
     /// Collect one rollout of `num_steps` steps in every environment, with GAE.
     pub fn collect(&mut self) -> Result<Rollout> {
+        self.env_cfg.reward.energy_per_j = self.energy_weight();
+        let reward = self.env_cfg.reward;
+        self.envs.for_each_env(|_, env, _| {
+            env.set_reward(reward);
+            Ok(())
+        })?;
         let (n, t_len) = (self.envs.num_envs(), self.cfg.num_steps);
         let batch = n * t_len;
         let t_collect = std::time::Instant::now();
