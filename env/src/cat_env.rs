@@ -519,7 +519,7 @@ impl CatEnv {
         let g_b = f.body_rotation(BACK).transpose() * Vector3::new(0.0, 0.0, -1.0);
         let t = f.time_s();
         let com = f.com_position_at(t);
-        let vz = self.vertical_velocity(t);
+        let vz = f.com_velocity_at(t).z;
         let unit = |v: f64| v.clamp(-1.0, 1.0) as f32;
         [
             q[0] as f32,
@@ -547,11 +547,6 @@ impl CatEnv {
             unit(g_b.y),
             unit(g_b.z),
         ]
-    }
-
-    fn vertical_velocity(&self, t: f64) -> f64 {
-        let dt = 1e-3;
-        (self.flight.com_position_at(t + dt).z - self.flight.com_position_at(t - dt).z) / (2.0 * dt)
     }
 
     /// Change the reward weights (from the next step on): for curricula.

@@ -559,6 +559,11 @@ impl Flight {
         self.com0 + self.vcom0 * t - Vector3::new(0.0, 0.0, 0.5 * self.cfg.gravity_m_s2 * t * t)
     }
 
+    /// World velocity of the centre of mass at time t, m/s (ballistic).
+    pub fn com_velocity_at(&self, t: f64) -> Vector3<f64> {
+        self.vcom0 - Vector3::new(0.0, 0.0, self.cfg.gravity_m_s2 * t)
+    }
+
     /// Lowest z over every body's cylinders, and which body has it.
     fn lowest_point(&self, attitude: &Quaternion<f64>, shape: &ShapeFrame, t: f64) -> (f64, usize) {
         let rot = UnitQuaternion::new_normalize(*attitude)
@@ -648,8 +653,7 @@ impl Flight {
     /// Velocity of body `i`'s centre of mass, world frame, m/s.
     pub fn body_velocity_world(&self, i: usize) -> Vector3<f64> {
         let w = self.omega(&self.attitude, &self.shape);
-        let vcom = self.vcom0 - Vector3::new(0.0, 0.0, self.cfg.gravity_m_s2 * self.time);
-        vcom + self.attitude() * self.shape.body_velocity(i, &w)
+        self.com_velocity_at(self.time) + self.attitude() * self.shape.body_velocity(i, &w)
     }
 
     /// What a gyroscope on the front half reads: its angular velocity in its own axes, rad/s.

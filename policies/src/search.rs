@@ -24,7 +24,12 @@ const PENALTY_J_PER_DEG: f64 = 0.5;
 
 /// How far a flight is from success, degrees summed over the violated bounds.
 pub fn violation_deg(s: &FlightSummary, tilt_deg: f64) -> f64 {
-    let over = |v: f64, bound: f64| (v - bound).max(0.0);
+    violation_with_margin(s, tilt_deg, 0.0)
+}
+
+/// [`violation_deg`] with every bound tightened by `margin_deg`.
+fn violation_with_margin(s: &FlightSummary, tilt_deg: f64, margin_deg: f64) -> f64 {
+    let over = |v: f64, bound: f64| (v - bound + margin_deg).max(0.0);
     let j = s.joints_rad.map(f64::to_degrees);
     let not_landed = if s.touchdown.is_some() { 0.0 } else { 180.0 };
     over(s.tilt_front_deg, tilt_deg)
@@ -41,16 +46,7 @@ const MARGIN_DEG: f64 = 0.01;
 
 /// The cost the searches minimise: E, J, plus the penalty (with the margin).
 pub fn cost(s: &FlightSummary, tilt_deg: f64) -> f64 {
-    let over = |v: f64, bound: f64| (v - bound + MARGIN_DEG).max(0.0);
-    let j = s.joints_rad.map(f64::to_degrees);
-    let not_landed = if s.touchdown.is_some() { 0.0 } else { 180.0 };
-    let v = over(s.tilt_front_deg, tilt_deg)
-        + over(s.tilt_back_deg, tilt_deg)
-        + over(j[0], LANDING_READY_DEG)
-        + over(j[1], LANDING_READY_DEG)
-        + over(j[3], LANDING_READY_DEG)
-        + not_landed;
-    s.energy.total_j() + PENALTY_J_PER_DEG * v
+    s.energy.total_j() + PENALTY_J_PER_DEG * violation_with_margin(s, tilt_deg, MARGIN_DEG)
 }
 
 /// Separable CMA-ES, minimising.

@@ -193,6 +193,14 @@ pub fn run_sweep(model: &RobotModel, out: &Path, max_step_s: f64) -> anyhow::Res
             },
         ],
     )?;
+    // (β in degrees, exact I_s, exact I): one shape frame per point.
+    let exact: Vec<(f64, f64, f64)> = (0..=18)
+        .map(|k| {
+            let b = 5.0 * k as f64;
+            let (i_s, i) = exact_half_inertias(model, b.to_radians());
+            (b, i_s, i)
+        })
+        .collect();
     line_chart(
         &out.join("fig05_inertia.png"),
         "Moments of inertia of one half vs swing angle (Fig. 5)",
@@ -211,26 +219,12 @@ pub fn run_sweep(model: &RobotModel, out: &Path, max_step_s: f64) -> anyhow::Res
             },
             Series {
                 label: "I_s exact",
-                points: (0..=18)
-                    .map(|k| {
-                        (
-                            5.0 * k as f64,
-                            1e3 * exact_half_inertias(model, (5.0 * k as f64).to_radians()).0,
-                        )
-                    })
-                    .collect(),
+                points: exact.iter().map(|&(b, i_s, _)| (b, 1e3 * i_s)).collect(),
                 markers_only: true,
             },
             Series {
                 label: "I exact",
-                points: (0..=18)
-                    .map(|k| {
-                        (
-                            5.0 * k as f64,
-                            1e3 * exact_half_inertias(model, (5.0 * k as f64).to_radians()).1,
-                        )
-                    })
-                    .collect(),
+                points: exact.iter().map(|&(b, _, i)| (b, 1e3 * i)).collect(),
                 markers_only: true,
             },
         ],
