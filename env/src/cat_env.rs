@@ -16,6 +16,7 @@
 
 use crate::dynamics::{BACK, FORE_LEGS, HIND_LEGS};
 use crate::flight::{Energy, Flight, FlightConfig, FlightError, Release, DEFAULT_MAX_STEP_S};
+use crate::landing::{Landing as RapierLanding, LandingConfig, LandingError, LandingReport};
 use crate::model::RobotModel;
 use crate::reward::{Landing, RewardConfig};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -156,6 +157,11 @@ pub struct EnvConfig {
     pub randomization: Randomization,
     /// Largest RK4 step of the flight, s.
     pub max_step_s: f64,
+    /// Simulate the landing with rapier3d after touch-down (None: the episode
+    /// ends at touch-down). Slower: about 30 ms of wall time per landing.
+    /// With it, the episode goes on through the landing, the policy driving
+    /// the servos when [`LandingConfig::servos`] is `Follow`.
+    pub landing: Option<LandingConfig>,
 }
 
 impl Default for EnvConfig {
@@ -168,6 +174,7 @@ impl Default for EnvConfig {
             reward: RewardConfig::default(),
             randomization: Randomization::PAPER,
             max_step_s: DEFAULT_MAX_STEP_S,
+            landing: None,
         }
     }
 }
@@ -187,6 +194,8 @@ pub enum EnvError {
     Config(String),
     #[error(transparent)]
     Flight(#[from] FlightError),
+    #[error(transparent)]
+    Landing(#[from] LandingError),
 }
 
 /// MODEL.md's figures at the end of an episode.
@@ -205,6 +214,8 @@ pub struct EpisodeOutcome {
     pub success: bool,
     /// Sum of the rewards of the episode.
     pub episode_return: f64,
+    /// The rapier landing's outcome, when the config has one and it ran.
+    pub landing: Option<LandingReport>,
     /// Control steps taken.
     pub length: u32,
 }
@@ -251,6 +262,8 @@ pub struct CatEnv {
     steps: u32,
     done: bool,
     servo_limits: [f64; ACT_DIM],
+    /// The rapier landing, from touch-down on (with `cfg.landing`).
+    landing: Option<RapierLanding>,
 }
 
 impl CatEnv {
@@ -281,8 +294,12 @@ impl CatEnv {
         {
             return Err(EnvError::Config(format!("bad randomisation {r:?}")));
         }
+        if let Some(l) = &cfg.landing {
+            l.validate()?;
+        }
         let flight = Flight::new(&cfg.model, &Release::paper(), flight_config(&cfg))?;
         Ok(CatEnv {
+            landing: None,
             dt: 1.0 / cfg.control_hz,
             servo_limits: cfg.model.servos.rate_limit_rad_s,
             cfg,
@@ -309,6 +326,13 @@ impl CatEnv {
             .map(|v| v as f32 * (1.0 + self.cfg.randomization.servo_limit_spread as f32));
         let [l, u] = self.cfg.model.limits.leg_swing_rad.map(|v| v as f32);
         let [wl, wu] = self.cfg.model.limits.waist_bend_rad.map(|v| v as f32);
+        // An impact can force joints past their servo's rate and (rapier's soft)
+        // joint limits: with a landing phase those bounds are open.
+        let (lim, [l, u], [wl, wu]) = match self.cfg.landing {
+            None => (lim, [l, u], [wl, wu]),
+            Some(_) => ([inf; 5], [-inf, inf], [-inf, inf]),
+        };
+        let t_max = self.cfg.max_time_s + self.cfg.landing.map_or(0.0, |l| l.duration_s);
         let mut low = vec![l, l, -1.0, -1.0, wl, -1.0, -1.0];
         let mut high = vec![u, u, 1.0, 1.0, wu, 1.0, 1.0];
         low.extend(lim.iter().map(|v| -v));
@@ -323,7 +347,7 @@ impl CatEnv {
             1.0,
             1.0,
             1.0,
-            self.cfg.max_time_s as f32 + self.dt as f32,
+            t_max as f32 + self.dt as f32,
             inf,
             inf,
             1.0,
@@ -378,6 +402,7 @@ impl CatEnv {
         self.episode_return = 0.0;
         self.steps = 0;
         self.done = false;
+        self.landing = None;
         Ok((self.observe(), ResetInfo { release, model }))
     }
 
@@ -454,6 +479,9 @@ impl CatEnv {
                 ActionMode::ServoRates => a,
             };
         }
+        if self.landing.is_some() {
+            return self.step_landing(rates, clipped);
+        }
         self.flight.set_servo_rates(&rates)?;
         let touched = self.flight.advance(self.dt);
         self.steps += 1;
@@ -468,18 +496,71 @@ impl CatEnv {
         if touched {
             reward += self.cfg.reward.terminal(&self.landing());
         }
+        // With the rapier landing, touch-down hands over instead of ending.
+        let mut terminated = touched;
+        if let (true, Some(cfg)) = (touched, self.cfg.landing) {
+            let mut landing = RapierLanding::start(&self.flight, cfg)?;
+            landing.set_servo_rates(&rates);
+            terminated = landing.is_over();
+            if terminated {
+                reward += self.landing_reward(&landing.report());
+            }
+            self.landing = Some(landing);
+        }
         self.episode_return += reward;
-        if touched || truncated {
+        if terminated || truncated {
             self.done = true;
             info.outcome = Some(self.outcome());
         }
         Ok(StepResult {
             obs: self.observe(),
             reward,
-            terminated: touched,
+            terminated,
             truncated,
             info,
         })
+    }
+
+    /// A step of the landing phase: the servos follow `rates` (or hold).
+    fn step_landing(
+        &mut self,
+        rates: [f64; ACT_DIM],
+        clipped: [bool; ACT_DIM],
+    ) -> Result<StepResult, EnvError> {
+        let landing = self.landing.as_mut().expect("in the landing phase");
+        landing.set_servo_rates(&rates);
+        let before = landing.work_j();
+        let over = landing.advance(self.dt)?;
+        let mut reward = self.cfg.reward.energy_cost(landing.work_j() - before);
+        let report = landing.report();
+        self.steps += 1;
+        if over {
+            reward += self.landing_reward(&report);
+        }
+        self.episode_return += reward;
+        let mut info = StepInfo {
+            clipped,
+            outcome: None,
+        };
+        if over {
+            self.done = true;
+            info.outcome = Some(self.outcome());
+        }
+        Ok(StepResult {
+            obs: self.observe(),
+            reward,
+            terminated: over,
+            truncated: false,
+            info,
+        })
+    }
+
+    fn landing_reward(&self, report: &LandingReport) -> f64 {
+        if report.on_feet {
+            self.cfg.reward.on_feet
+        } else {
+            0.0
+        }
     }
 
     fn landing(&self) -> Landing {
@@ -506,47 +587,28 @@ impl CatEnv {
             success: s.touchdown.is_some() && self.cfg.reward.is_success(&self.landing()),
             episode_return: self.episode_return,
             length: self.steps,
+            landing: self.landing.as_ref().map(|l| l.report()),
         }
     }
 
-    /// The current observation (see [`OBS_NAMES`]).
+    /// The current observation (see [`OBS_NAMES`]): of the flight, or of the
+    /// rapier robot during the landing.
     pub fn observe(&self) -> [f32; OBS_DIM] {
+        if let Some(l) = &self.landing {
+            return l.observation(self.flight.time_s());
+        }
         let f = &self.flight;
-        let q = f.joint_angles();
-        let qd = f.joint_rates();
-        let gyro = f.front_gyro();
-        let g_f = f.front_gravity_direction();
-        let g_b = f.body_rotation(BACK).transpose() * Vector3::new(0.0, 0.0, -1.0);
         let t = f.time_s();
-        let com = f.com_position_at(t);
-        let vz = f.com_velocity_at(t).z;
-        let unit = |v: f64| v.clamp(-1.0, 1.0) as f32;
-        [
-            q[0] as f32,
-            q[1] as f32,
-            unit(q[2].sin()),
-            unit(q[2].cos()),
-            q[3] as f32,
-            unit(q[4].sin()),
-            unit(q[4].cos()),
-            qd[0] as f32,
-            qd[1] as f32,
-            qd[2] as f32,
-            qd[3] as f32,
-            qd[4] as f32,
-            gyro.x as f32,
-            gyro.y as f32,
-            gyro.z as f32,
-            unit(g_f.x),
-            unit(g_f.y),
-            unit(g_f.z),
-            t as f32,
-            com.z as f32,
-            vz as f32,
-            unit(g_b.x),
-            unit(g_b.y),
-            unit(g_b.z),
-        ]
+        pack_observation(&ObservedState {
+            joint_angles: f.joint_angles(),
+            joint_rates: f.joint_rates(),
+            front_gyro: f.front_gyro(),
+            front_gravity: f.front_gravity_direction(),
+            back_gravity: f.body_rotation(BACK).transpose() * Vector3::new(0.0, 0.0, -1.0),
+            time_s: t,
+            com_height_m: f.com_position_at(t).z,
+            com_vertical_velocity_m_s: f.com_velocity_at(t).z,
+        })
     }
 
     /// Change the reward weights (from the next step on): for curricula.
@@ -563,6 +625,58 @@ impl CatEnv {
     pub fn is_done(&self) -> bool {
         self.done
     }
+}
+
+/// What an observation is made of, whichever simulator holds the state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObservedState {
+    /// q2, q3, q5, q7, q9, rad.
+    pub joint_angles: [f64; 5],
+    /// Their rates, rad/s.
+    pub joint_rates: [f64; 5],
+    /// The front half's angular velocity in its own axes, rad/s.
+    pub front_gyro: Vector3<f64>,
+    /// Unit gravity direction in the front half's axes.
+    pub front_gravity: Vector3<f64>,
+    /// Unit gravity direction in the back half's axes.
+    pub back_gravity: Vector3<f64>,
+    /// Time since release, s.
+    pub time_s: f64,
+    pub com_height_m: f64,
+    pub com_vertical_velocity_m_s: f64,
+}
+
+/// The observation vector of [`OBS_NAMES`].
+pub fn pack_observation(s: &ObservedState) -> [f32; OBS_DIM] {
+    let (q, qd, gyro) = (s.joint_angles, s.joint_rates, s.front_gyro);
+    let (g_f, g_b) = (s.front_gravity, s.back_gravity);
+    let unit = |v: f64| v.clamp(-1.0, 1.0) as f32;
+    [
+        q[0] as f32,
+        q[1] as f32,
+        unit(q[2].sin()),
+        unit(q[2].cos()),
+        q[3] as f32,
+        unit(q[4].sin()),
+        unit(q[4].cos()),
+        qd[0] as f32,
+        qd[1] as f32,
+        qd[2] as f32,
+        qd[3] as f32,
+        qd[4] as f32,
+        gyro.x as f32,
+        gyro.y as f32,
+        gyro.z as f32,
+        unit(g_f.x),
+        unit(g_f.y),
+        unit(g_f.z),
+        s.time_s as f32,
+        s.com_height_m as f32,
+        s.com_vertical_velocity_m_s as f32,
+        unit(g_b.x),
+        unit(g_b.y),
+        unit(g_b.z),
+    ]
 }
 
 fn flight_config(cfg: &EnvConfig) -> FlightConfig {

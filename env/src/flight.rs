@@ -340,6 +340,16 @@ impl Flight {
         Ok(())
     }
 
+    /// Whether this flight has a ground at z = 0.
+    pub fn has_ground(&self) -> bool {
+        self.cfg.ground
+    }
+
+    /// Gravity of this flight, m/s², along world −z.
+    pub fn gravity_m_s2(&self) -> f64 {
+        self.cfg.gravity_m_s2
+    }
+
     /// The commanded joint rates (joint side), rad/s.
     pub fn joint_commands(&self) -> [f64; 5] {
         self.command

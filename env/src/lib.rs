@@ -9,9 +9,11 @@
 //! * [`dynamics`]: kinematics, locked inertia, shape momentum, inverse dynamics.
 //! * [`flight`]: release to touch-down: the integrator, energy, touch-down.
 //! * [`metrics`]: flip angle, landing tilt, landing-ready.
+//! * [`landing`]: rapier3d after touch-down, and rapier as a second opinion on the flight.
 
 pub mod dynamics;
 pub mod flight;
+pub mod landing;
 pub mod metrics;
 pub mod model;
 pub mod servo;

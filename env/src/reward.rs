@@ -34,6 +34,15 @@ pub struct RewardConfig {
     pub success: f64,
     /// Tilt bound of the success bonus, degrees. 10°: MODEL.md's default.
     pub success_tilt_deg: f64,
+    /// With the rapier landing on ([`crate::cat_env::EnvConfig::landing`]): resting on
+    /// the feet at its end. 20: as much as a successful touch-down, since it is
+    /// what the touch-down is for. (Servo work after touch-down costs `energy_per_j`.)
+    #[serde(default = "default_on_feet")]
+    pub on_feet: f64,
+}
+
+fn default_on_feet() -> f64 {
+    20.0
 }
 
 impl Default for RewardConfig {
@@ -47,6 +56,7 @@ impl Default for RewardConfig {
             feet_first: 1.0,
             success: 20.0,
             success_tilt_deg: 10.0,
+            on_feet: default_on_feet(),
         }
     }
 }

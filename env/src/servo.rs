@@ -156,6 +156,25 @@ impl JointState {
     }
 }
 
+impl JointState {
+    /// The state `t` seconds later under a constant `command`, through as many
+    /// phases as that takes (exact; a phase change needs at most a few per call).
+    pub fn run(&self, command: f64, range: [f64; 2], accel_limit: f64, mut t: f64) -> JointState {
+        let mut s = *self;
+        // Every phase either ends the motion or hands over to one of finitely many
+        // others: a constant command settles within four phases.
+        for _ in 0..16 {
+            let p = s.phase(command, range, accel_limit);
+            if p.duration >= t {
+                return s.after(p.accel, t);
+            }
+            t -= p.duration;
+            s = s.finish(&p, command, range);
+        }
+        s
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -163,17 +182,8 @@ mod tests {
     const A: f64 = 1000.0;
     const FREE: [f64; 2] = [f64::NEG_INFINITY, f64::INFINITY];
 
-    /// Run one joint under a constant command for `t` seconds through its phases.
-    fn run(mut s: JointState, cmd: f64, range: [f64; 2], mut t: f64) -> JointState {
-        for _ in 0..100 {
-            let p = s.phase(cmd, range, A);
-            if p.duration >= t {
-                return s.after(p.accel, t);
-            }
-            t -= p.duration;
-            s = s.finish(&p, cmd, range);
-        }
-        panic!("too many phases");
+    fn run(s: JointState, cmd: f64, range: [f64; 2], t: f64) -> JointState {
+        s.run(cmd, range, A, t)
     }
 
     #[test]

@@ -10,6 +10,7 @@ use crate::learned::LearnedPolicy;
 use crate::rollout::{fly_table, Ending};
 use crate::table::ServoTable;
 use cat_env::cat_env::{ACT_DIM, OBS_DIM};
+use cat_env::landing::{Landing, LandingConfig, LandingReport};
 use cat_env::vec_env::derive_seed;
 use cat_env::{ActionMode, CatEnv, EnvConfig, FlightSummary, Randomization, RobotModel};
 use rand::SeedableRng;
@@ -184,6 +185,62 @@ pub fn run_episode_with(
         summary: env.flight().summary(),
         trace,
     })
+}
+
+/// One release flown to touch-down and landed by rapier3d: the flight's
+/// figures and the landing's outcome. An open-loop table flies exactly (as
+/// [`run_episode`]) and, with `Follow` servos, goes on giving its commands;
+/// a learned policy drives [`CatEnv`] through the landing phase.
+pub fn land_episode(
+    policy: &dyn Policy,
+    cfg: &EnvConfig,
+    seed: u64,
+    landing: LandingConfig,
+) -> anyhow::Result<(FlightSummary, LandingReport)> {
+    if let Some(table) = policy.as_table() {
+        let mut env = CatEnv::new(*cfg)?;
+        let (_, info) = env.reset(Some(seed))?;
+        let ending = Ending::TouchDown {
+            max_time_s: cfg.max_time_s,
+        };
+        let (summary, flight) =
+            fly_table(&info.model, &info.release, table, ending, cfg.max_step_s)?;
+        let td = summary.touchdown.ok_or_else(|| {
+            anyhow::anyhow!("the flight did not touch down by {} s", cfg.max_time_s)
+        })?;
+        let mut l = Landing::start(&flight, landing)?;
+        let dt = 1.0 / cfg.control_hz;
+        while !l.is_over() {
+            l.set_servo_rates(&table.command_at(td.time_s + l.robot().time_s()));
+            l.advance(dt)?;
+        }
+        return Ok((summary, l.report()));
+    }
+    let cfg = EnvConfig {
+        landing: Some(landing),
+        ..*cfg
+    };
+    let mut env = CatEnv::new(cfg)?;
+    let (mut obs, info) = env.reset(Some(seed))?;
+    let mut summary = None;
+    loop {
+        let t = env.flight().time_s();
+        let rates = policy.servo_rates(t, &obs, &info.model);
+        let action: [f32; ACT_DIM] = std::array::from_fn(|j| rates[j] as f32);
+        let s = env.step(&action)?;
+        obs = s.obs;
+        if summary.is_none() && env.flight().touchdown().is_some() {
+            summary = Some(env.flight().summary());
+        }
+        if s.truncated {
+            anyhow::bail!("the flight did not touch down by {} s", cfg.max_time_s);
+        }
+        if s.terminated {
+            let report = s.info.outcome.and_then(|o| o.landing);
+            let report = report.ok_or_else(|| anyhow::anyhow!("no landing report"))?;
+            return Ok((summary.expect("touched down"), report));
+        }
+    }
 }
 
 /// `n` releases of `policy` in parallel, the i-th reset with `derive_seed(seed, i)`.

@@ -2,9 +2,10 @@
 //! optimise open-loop schedules.
 
 use anyhow::{bail, Context, Result};
+use cat_env::landing::{LandingConfig, LandingReport, LandingServos};
 use cat_env::{Release, RobotModel};
 use cat_policies::evaluate::{
-    episodes_csv, evaluate_many_with, preset_config, run_episode_with, EvalStats,
+    episodes_csv, evaluate_many_with, land_episode, preset_config, run_episode_with, EvalStats,
 };
 use cat_policies::report::EvalReport;
 use cat_policies::rollout::{fly_table, Ending};
@@ -85,6 +86,19 @@ enum Command {
         /// Print one JSON object instead of a table.
         #[arg(long)]
         json: bool,
+        /// After touch-down: `none` (the flight ends there) or `rapier` (rapier3d
+        /// simulates the landing on the ground; the JSON gains a `landing` object).
+        #[arg(long, default_value = "none", conflicts_with_all = ["episodes", "free_fall"])]
+        landing: String,
+        /// With --landing rapier: the servos `hold` the touch-down shape or `follow` the policy.
+        #[arg(long, default_value = "hold")]
+        landing_servos: String,
+        /// With --landing rapier: simulated time after touch-down, s.
+        #[arg(long, default_value_t = 0.5)]
+        landing_time: f64,
+        /// With --landing rapier: rapier steps per 1/60 s frame.
+        #[arg(long, default_value_t = 16)]
+        landing_substeps: u32,
         #[command(flatten)]
         common: Common,
     },
@@ -259,6 +273,30 @@ fn print_found<S>(
     Ok(())
 }
 
+/// The landing's outcome as a table for the terminal.
+fn landing_table(r: &LandingReport) -> String {
+    let slip: Vec<String> = r
+        .joint_slip_rad
+        .iter()
+        .zip(cat_env::flight::JOINT_NAMES)
+        .map(|(s, n)| format!("{n} {:.1}°", s.to_degrees()))
+        .collect();
+    format!(
+        "landing (rapier3d, {:.2} s at {:.3} ms steps)\n  first contact        {}\n  peak ground force    {:.0} N (5 ms mean)\n  on its feet          {}\n  at rest              {}\n  rest tilt F / B      {:.1}° / {:.1}°\n  joint slip           {}\n  servo work after     {:.3} J\n  kinetic energy left  {:.2e} J\n",
+        r.duration_s,
+        r.step_s * 1e3,
+        r.first_contact,
+        r.peak_force_n,
+        r.on_feet,
+        r.at_rest,
+        r.rest_tilt_front_deg,
+        r.rest_tilt_back_deg,
+        slip.join(", "),
+        r.energy_after_touchdown_j,
+        r.kinetic_energy_end_j,
+    )
+}
+
 fn main() {
     if let Err(e) = run(Cli::parse()) {
         eprintln!("error: {e:#}");
@@ -281,6 +319,10 @@ fn run(cli: Cli) -> Result<()> {
             csv,
             histogram,
             json,
+            landing,
+            landing_servos,
+            landing_time,
+            landing_substeps,
             common,
         } => {
             let model = common.model()?;
@@ -316,6 +358,35 @@ fn run(cli: Cli) -> Result<()> {
                     print!("{}", stats_table(&stats));
                 }
                 return Ok(());
+            }
+            match landing.as_str() {
+                "none" => {}
+                "rapier" => {
+                    let servos = match landing_servos.as_str() {
+                        "hold" => LandingServos::Hold,
+                        "follow" => LandingServos::Follow,
+                        s => bail!("unknown --landing-servos `{s}`: use `hold` or `follow`"),
+                    };
+                    let lcfg = LandingConfig {
+                        duration_s: landing_time,
+                        substeps: landing_substeps,
+                        servos,
+                        ..LandingConfig::default()
+                    };
+                    let seed = cat_env::vec_env::derive_seed(seed, 0);
+                    let (summary, report) = land_episode(policy.as_ref(), &cfg, seed, lcfg)?;
+                    let flight = EvalReport::from(&summary);
+                    if json {
+                        let mut v = serde_json::to_value(flight)?;
+                        v["landing"] = serde_json::to_value(report)?;
+                        println!("{}", serde_json::to_string_pretty(&v)?);
+                    } else {
+                        print!("{}", flight.to_table());
+                        print!("{}", landing_table(&report));
+                    }
+                    return Ok(());
+                }
+                s => bail!("unknown --landing `{s}`: use `none` or `rapier`"),
             }
             let summary = match (policy.as_table(), free_fall) {
                 (Some(table), Some(_)) | (Some(table), None) if preset == "paper" => {
