@@ -22,8 +22,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         1e-4,
     )?;
     println!("exact flip: {:.4}°", exact.flip_deg);
-    println!("| rapier step | solver iterations | flip, ° | error, ° | max |L|, kg m²/s |");
-    println!("|---|---|---|---|---|");
+    println!(
+        "| rapier step | solver iterations | flip, ° | error, ° | max |L|, kg m²/s | wall, s |"
+    );
+    println!("|---|---|---|---|---|---|");
     for iterations in [1, 4] {
         for dt in [2e-3, 1e-3, 5e-4, 2e-4, 1e-4] {
             let cfg = FlightConfig {
@@ -47,7 +49,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 shape.joint_angles()
             });
             println!(
-                "| {:.1} ms | {iterations} | {flip:.3} | {:+.3} | {max_l:.1e} | {:.2} s",
+                "| {:.1} ms | {iterations} | {flip:.3} | {:+.3} | {max_l:.1e} | {:.2} |",
                 dt * 1e3,
                 flip - exact.flip_deg,
                 start.elapsed().as_secs_f64()

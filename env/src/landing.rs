@@ -940,6 +940,8 @@ pub struct Landing {
     signed_work: f64,
     /// Simulated time asked for so far, s.
     requested: f64,
+    /// Kinetic energy above which the run has blown up, J.
+    ke_guard: f64,
     touching: [bool; 4],
 }
 
@@ -959,6 +961,7 @@ impl Landing {
         let mut robot_cfg = cfg.robot_config();
         robot_cfg.ground = flight.has_ground();
         let robot = RapierRobot::from_flight(flight, robot_cfg)?;
+        let robot_ke = robot.kinetic_energy();
         let model = flight.model();
         let gears = model.gear_ratios();
         let q = flight.joint_angles();
@@ -987,6 +990,7 @@ impl Landing {
             work: 0.0,
             signed_work: 0.0,
             requested: 0.0,
+            ke_guard: 10.0 * robot_ke + 10.0,
             touching: [false; 4],
         })
     }
@@ -1082,8 +1086,10 @@ impl Landing {
         let mean = self.impulses.iter().sum::<Vector3<f64>>() / (window as f64 * dt);
         self.peak_force = self.peak_force.max(mean.norm());
         self.touching = touching;
+        // Nothing but the servos adds energy after touch-down, and they cannot
+        // add more than a few joules: ten times the impact's energy is a blow-up.
         let ke = self.robot.kinetic_energy();
-        if !ke.is_finite() || ke > 1e4 {
+        if !ke.is_finite() || ke > self.ke_guard {
             return Err(LandingError::Diverged {
                 time_s: self.robot.time,
                 what: format!("kinetic energy {ke:.3e} J"),
