@@ -636,6 +636,12 @@ impl RapierRobot {
             .sum()
     }
 
+    /// Kinetic plus gravitational potential energy (zero at z = 0), J.
+    pub fn mechanical_energy(&self) -> f64 {
+        let m: f64 = self.mass.iter().sum();
+        self.kinetic_energy() - m * self.gravity.dot(&self.com())
+    }
+
     /// Kinetic energy in the centre-of-mass frame, J.
     pub fn internal_kinetic_energy(&self) -> f64 {
         let p = self.linear_momentum();
@@ -940,7 +946,7 @@ pub struct Landing {
     signed_work: f64,
     /// Simulated time asked for so far, s.
     requested: f64,
-    /// Kinetic energy above which the run has blown up, J.
+    /// Mechanical energy above which the run has blown up, J.
     ke_guard: f64,
     touching: [bool; 4],
 }
@@ -961,7 +967,7 @@ impl Landing {
         let mut robot_cfg = cfg.robot_config();
         robot_cfg.ground = flight.has_ground();
         let robot = RapierRobot::from_flight(flight, robot_cfg)?;
-        let robot_ke = robot.kinetic_energy();
+        let robot_ke = robot.mechanical_energy();
         let model = flight.model();
         let gears = model.gear_ratios();
         let q = flight.joint_angles();
@@ -1086,13 +1092,14 @@ impl Landing {
         let mean = self.impulses.iter().sum::<Vector3<f64>>() / (window as f64 * dt);
         self.peak_force = self.peak_force.max(mean.norm());
         self.touching = touching;
-        // Nothing but the servos adds energy after touch-down, and they cannot
-        // add more than a few joules: ten times the impact's energy is a blow-up.
-        let ke = self.robot.kinetic_energy();
+        // Nothing but the servos adds mechanical energy after touch-down, and
+        // they cannot add more than a few joules: ten times the hand-over's
+        // is a blow-up.
+        let ke = self.robot.mechanical_energy();
         if !ke.is_finite() || ke > self.ke_guard {
             return Err(LandingError::Diverged {
                 time_s: self.robot.time,
-                what: format!("kinetic energy {ke:.3e} J"),
+                what: format!("mechanical energy {ke:.3e} J"),
             });
         }
         Ok(())
