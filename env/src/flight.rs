@@ -362,10 +362,17 @@ impl Flight {
         let mut guard = 0usize;
         while self.touchdown.is_none() && t_end - self.time > 1e-13 {
             guard += 1;
-            assert!(guard < 1_000_000, "servo phases do not advance");
             let phases: [Phase; 5] = std::array::from_fn(|j| {
                 self.joints[j].phase(self.command[j], self.ranges[j], self.accel_limit)
             });
+            assert!(
+                guard < 1_000_000,
+                "servo phases do not advance: joints {:?}, commands {:?}, ranges {:?}, phases {:?}",
+                self.joints,
+                self.command,
+                self.ranges,
+                phases
+            );
             let remaining = t_end - self.time;
             let seg = phases.iter().map(|p| p.duration).fold(remaining, f64::min);
             let accel: [f64; 5] = std::array::from_fn(|j| phases[j].accel);

@@ -24,6 +24,10 @@ pub struct RewardConfig {
     pub precise: f64,
     /// Tilt scale of the sharp term, degrees. 2°: most of it is earned inside 5°.
     pub precise_scale_deg: f64,
+    /// Tilt inside which the sharp term is already full, degrees. 0: every
+    /// fraction of a degree counts.
+    #[serde(default)]
+    pub precise_tolerance_deg: f64,
     /// Landing-ready shape (legs extended, waist straight). 10: extending retracted legs pays
     /// for its work many times over, so energy pressure never trades it away.
     pub ready: f64,
@@ -52,6 +56,7 @@ impl Default for RewardConfig {
             upright: 10.0,
             precise: 5.0,
             precise_scale_deg: 2.0,
+            precise_tolerance_deg: 0.0,
             ready: 10.0,
             feet_first: 1.0,
             success: 20.0,
@@ -99,8 +104,9 @@ impl RewardConfig {
     pub fn terminal(&self, l: &Landing) -> f64 {
         let (tf, tb) = (l.tilt_front_deg, l.tilt_back_deg);
         let cos = 0.5 * (tf.to_radians().cos() + tb.to_radians().cos());
-        let sharp =
-            0.5 * ((-tf / self.precise_scale_deg).exp() + (-tb / self.precise_scale_deg).exp());
+        let sharp_of =
+            |t: f64| (-(t - self.precise_tolerance_deg).max(0.0) / self.precise_scale_deg).exp();
+        let sharp = 0.5 * (sharp_of(tf) + sharp_of(tb));
         self.upright * cos
             + self.precise * sharp
             + self.ready * Self::readiness(&l.joints_rad)

@@ -88,10 +88,13 @@ impl JointState {
         let t_cap_accel = ((0.5 * (u * u + 2.0 * a * d)).sqrt() - u) / a;
         let t_cap_cruise = (d - u * u / (2.0 * a)) / u;
         let cruising = (c - u).abs() <= RATE_EPS && u > RATE_EPS;
-        // Meeting the cap within rounding counts as being on it: a zero-length
-        // "reach the cap" phase would otherwise repeat for ever.
+        // Meeting the cap within a nanosecond counts as being on it. A shorter
+        // "reach the cap" phase can move the angle by less than its last bit
+        // (2.3e-5 rad/s for 2e-12 s, next to π/2), and would repeat for ever;
+        // skipping it moves the joint by at most 25 rad/s × 1 ns.
+        const NOW_S: f64 = 1e-9;
         let meets_cap_now =
-            (c > u + RATE_EPS && t_cap_accel <= 1e-12) || (cruising && t_cap_cruise <= 1e-12);
+            (c > u + RATE_EPS && t_cap_accel <= NOW_S) || (cruising && t_cap_cruise <= NOW_S);
         let (accel, duration, end) = if d.is_finite() && (on_cap(u) || meets_cap_now) {
             // On the cap curve (or at rest on the limit): decelerate onto the limit.
             if u <= RATE_EPS && d <= 1e-15 {
@@ -171,7 +174,7 @@ impl JointState {
             t -= p.duration;
             s = s.finish(&p, command, range);
         }
-        s
+        panic!("servo phases do not settle: {self:?} under {command} rad/s in {range:?}");
     }
 }
 
@@ -184,6 +187,23 @@ mod tests {
 
     fn run(s: JointState, cmd: f64, range: [f64; 2], t: f64) -> JointState {
         s.run(cmd, range, A, t)
+    }
+
+    #[test]
+    fn a_joint_a_rounding_error_short_of_its_cap_still_comes_to_rest() {
+        // Found by the robust oracle: 2.7e-13 rad below π/2, cruising at the
+        // cap's own rate; the "reach the cap" phase was 2.3e-12 s long and did
+        // not move the angle, so the flight never advanced.
+        let range = [0.0, std::f64::consts::FRAC_PI_2];
+        let s = JointState {
+            angle: 1.5707963267946268,
+            rate: 2.322634946272896e-5,
+        };
+        let p = s.phase(s.rate, range, A);
+        assert!(p.duration > 1e-9 || p.end == PhaseEnd::RestOnLimit, "{p:?}");
+        let end = s.run(s.rate, range, A, 0.01);
+        assert_eq!(end.angle, range[1]);
+        assert_eq!(end.rate, 0.0);
     }
 
     #[test]

@@ -180,6 +180,9 @@ struct SearchArgs {
     /// Write the best schedule as a servo table CSV.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Release height of the centre of mass, m (MODEL.md's drop: 2).
+    #[arg(long, default_value_t = 2.0)]
+    height: f64,
     /// Print one JSON object (the eval figures, feasibility and, for tune-paper, the parameters).
     #[arg(long)]
     json: bool,
@@ -470,6 +473,7 @@ fn run(cli: Cli) -> Result<()> {
                     tilt,
                     seed,
                     out,
+                    height,
                     json,
                 },
             common,
@@ -481,6 +485,10 @@ fn run(cli: Cli) -> Result<()> {
                 evals_per_restart: evals,
                 seed,
                 max_step_s: common.max_step,
+                release: Release {
+                    com_height_m: height,
+                    ..Release::paper()
+                },
             };
             let best = tune_paper(&model, &cfg)?;
             if let Some(p) = &out {
@@ -506,6 +514,7 @@ fn run(cli: Cli) -> Result<()> {
                     tilt,
                     seed,
                     out,
+                    height,
                     json,
                 },
             common,
@@ -519,6 +528,10 @@ fn run(cli: Cli) -> Result<()> {
                         tilt_deg: tilt,
                         seed,
                         max_step_s: common.max_step,
+                        release: Release {
+                            com_height_m: height,
+                            ..Release::paper()
+                        },
                         ..TuneConfig::default()
                     };
                     tune_paper(&model, &cfg)?.table
@@ -530,6 +543,10 @@ fn run(cli: Cli) -> Result<()> {
                 period_s: period,
                 seed,
                 max_step_s: common.max_step,
+                release: Release {
+                    com_height_m: height,
+                    ..Release::paper()
+                },
             };
             let best = optimize_table(&model, &start, &cfg)?;
             if let Some(p) = &out {

@@ -185,6 +185,8 @@ pub struct TuneConfig {
     pub evals_per_restart: usize,
     pub seed: u64,
     pub max_step_s: f64,
+    /// The release to search for (MODEL.md's 2 m drop by default).
+    pub release: Release,
 }
 
 impl Default for TuneConfig {
@@ -195,6 +197,7 @@ impl Default for TuneConfig {
             evals_per_restart: 1500,
             seed: 0,
             max_step_s: cat_env::flight::DEFAULT_MAX_STEP_S,
+            release: Release::paper(),
         }
     }
 }
@@ -234,8 +237,14 @@ pub fn paper_family(model: &RobotModel, x: &[f64]) -> PaperSchedule {
     }
 }
 
-fn drop_summary(model: &RobotModel, table: &ServoTable, max_step_s: f64) -> FlightSummary {
-    fly_table(model, &Release::paper(), table, Ending::DROP, max_step_s)
+/// `table` flown from `release` to touch-down.
+fn drop_summary(
+    model: &RobotModel,
+    table: &ServoTable,
+    max_step_s: f64,
+    release: &Release,
+) -> FlightSummary {
+    fly_table(model, release, table, Ending::DROP, max_step_s)
         .expect("a checked model and table fly")
         .0
 }
@@ -279,7 +288,10 @@ where
 pub fn tune_paper(model: &RobotModel, cfg: &TuneConfig) -> anyhow::Result<Found<PaperSchedule>> {
     let eval = |x: &[f64]| -> f64 {
         match paper_family(model, x).to_table() {
-            Ok(t) => cost(&drop_summary(model, &t, cfg.max_step_s), cfg.tilt_deg),
+            Ok(t) => cost(
+                &drop_summary(model, &t, cfg.max_step_s, &cfg.release),
+                cfg.tilt_deg,
+            ),
             Err(_) => f64::INFINITY,
         }
     };
@@ -311,7 +323,7 @@ pub fn tune_paper(model: &RobotModel, cfg: &TuneConfig) -> anyhow::Result<Found<
     let (_, x) = best.expect("at least one restart");
     let schedule = paper_family(model, &x);
     let table = schedule.to_table()?;
-    let summary = drop_summary(model, &table, cfg.max_step_s);
+    let summary = drop_summary(model, &table, cfg.max_step_s, &cfg.release);
     Ok(Found {
         schedule,
         feasible: violation_deg(&summary, cfg.tilt_deg) == 0.0,
@@ -344,6 +356,8 @@ pub struct OptimizeConfig {
     pub period_s: f64,
     pub seed: u64,
     pub max_step_s: f64,
+    /// The release to search for (MODEL.md's 2 m drop by default).
+    pub release: Release,
 }
 
 /// Average of a table's commands over [t0, t1).
@@ -378,7 +392,7 @@ pub fn optimize_table(
     cfg: &OptimizeConfig,
 ) -> anyhow::Result<Found<()>> {
     anyhow::ensure!(cfg.period_s > 0.0, "--period must be > 0");
-    let t_land = drop_summary(model, start, cfg.max_step_s).t_end_s;
+    let t_land = drop_summary(model, start, cfg.max_step_s, &cfg.release).t_end_s;
     // Rows up to touch-down, and one more so a later landing still has commands.
     let rows = ((t_land / cfg.period_s).ceil() as usize + 1).max(2);
     let limits = model.servos.rate_limit_rad_s;
@@ -394,6 +408,7 @@ pub fn optimize_table(
                 model,
                 &periodic_table(x, cfg.period_s, &limits),
                 cfg.max_step_s,
+                &cfg.release,
             ),
             cfg.tilt_deg,
         )
@@ -411,7 +426,7 @@ pub fn optimize_table(
     });
     bar.finish_and_clear();
     let table = periodic_table(&x, cfg.period_s, &limits);
-    let summary = drop_summary(model, &table, cfg.max_step_s);
+    let summary = drop_summary(model, &table, cfg.max_step_s, &cfg.release);
     Ok(Found {
         schedule: (),
         feasible: violation_deg(&summary, cfg.tilt_deg) == 0.0,

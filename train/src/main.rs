@@ -44,9 +44,9 @@ struct Cli {
     /// No progress bar (for logs).
     #[arg(long)]
     quiet: bool,
-    /// Reward weight of a landing-ready shape.
-    #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().ready)]
-    ready_weight: f64,
+    /// Tilt inside which the reward's sharp attitude term is full, degrees.
+    #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().precise_tolerance_deg)]
+    precise_tolerance: f64,
     #[command(flatten)]
     ppo: PpoConfig,
 }
@@ -87,7 +87,7 @@ fn run(cli: Cli) -> Result<()> {
             );
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
             let reward = cat_env::reward::RewardConfig {
-                ready: cli.ready_weight,
+                precise_tolerance_deg: cli.precise_tolerance,
                 ..Default::default()
             };
             let trainer = Trainer::with_reward(

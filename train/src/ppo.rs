@@ -86,6 +86,28 @@ pub struct PpoConfig {
     /// Energy weight at the end, reached linearly. 2.5: see the reward's `energy_per_j`.
     #[arg(long, default_value_t = 2.5)]
     pub energy_weight_end: f64,
+    /// Landing-ready weight at the start of training. 10: the reward's `ready`.
+    #[arg(long, default_value_t = 10.0)]
+    #[serde(default = "reward_ready")]
+    pub ready_weight_start: f64,
+    /// Landing-ready weight at the end, reached linearly. 10: the reward's `ready`.
+    #[arg(long, default_value_t = 10.0)]
+    #[serde(default = "reward_ready")]
+    pub ready_weight_end: f64,
+    /// Fraction of training over which the landing-ready weight ramps from start
+    /// to end (then holds).
+    #[arg(long, default_value_t = 1.0)]
+    #[serde(default = "one")]
+    pub ready_ramp: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// Checkpoints written before the readiness curriculum had the reward's weight.
+fn reward_ready() -> f64 {
+    cat_env::reward::RewardConfig::default().ready
 }
 
 impl Default for PpoConfig {
@@ -502,9 +524,18 @@ impl Trainer {
             + frac * (self.cfg.energy_weight_end - self.cfg.energy_weight_start)
     }
 
+    /// The landing-ready weight of the curriculum at this update.
+    pub fn ready_weight(&self) -> f64 {
+        let ramp = self.num_updates().max(1) as f64 * self.cfg.ready_ramp.max(1e-9);
+        let frac = (self.update as f64 / ramp).min(1.0);
+        self.cfg.ready_weight_start
+            + frac * (self.cfg.ready_weight_end - self.cfg.ready_weight_start)
+    }
+
     /// Collect one rollout of `num_steps` steps in every environment, with GAE.
     pub fn collect(&mut self) -> Result<Rollout> {
         self.env_cfg.reward.energy_per_j = self.energy_weight();
+        self.env_cfg.reward.ready = self.ready_weight();
         let reward = self.env_cfg.reward;
         self.envs.for_each_env(|_, env, _| {
             env.set_reward(reward);
