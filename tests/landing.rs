@@ -382,3 +382,26 @@ fn cat_env_goes_on_through_the_landing_when_asked() {
     assert!((out1.episode_return - (out0.episode_return - cost + bonus)).abs() < 1e-9);
     with.step(&[0.0; 5]).unwrap_err();
 }
+
+#[test]
+fn a_recorded_landing_has_a_sample_per_rapier_step_and_starts_from_the_flight() {
+    let flight = touched_down(&PaperSchedule::baseline().to_table().unwrap());
+    let cfg = LandingConfig {
+        record_trace: true,
+        duration_s: 0.1,
+        ..LandingConfig::default()
+    };
+    let mut l = Landing::start(&flight, cfg).unwrap();
+    let report = l.finish().unwrap();
+    let steps = (0.1 / report.step_s).round() as usize;
+    assert_eq!(l.trace().len(), steps);
+    let first = l.trace()[0];
+    let [tf, tb] = flight.tilts_deg();
+    // One 1 ms step after touch-down the robot is still where the flight left it.
+    assert!((first.tilt_front_deg - tf).abs() < 2.0 && (first.tilt_back_deg - tb).abs() < 2.0);
+    assert!(l.trace().iter().any(|s| s.ground_force_n > 100.0));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("landing.png");
+    cat_policies::plot::landing(&path, l.trace()).unwrap();
+    assert!(std::fs::metadata(&path).unwrap().len() > 10_000);
+}

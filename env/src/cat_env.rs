@@ -494,7 +494,7 @@ impl CatEnv {
             outcome: None,
         };
         if touched {
-            reward += self.cfg.reward.terminal(&self.landing());
+            reward += self.cfg.reward.terminal(&self.touchdown_landing());
         }
         // With the rapier landing, touch-down hands over instead of ending.
         let mut terminated = touched;
@@ -563,7 +563,7 @@ impl CatEnv {
         }
     }
 
-    fn landing(&self) -> Landing {
+    fn touchdown_landing(&self) -> Landing {
         let [tf, tb] = self.flight.tilts_deg();
         let first = self.flight.touchdown().map(|t| t.body);
         Landing {
@@ -584,7 +584,7 @@ impl CatEnv {
             touchdown_s: s.touchdown.map(|t| t.time_s),
             first_contact: s.touchdown.map(|t| t.body),
             landing_ready: s.landing_ready,
-            success: s.touchdown.is_some() && self.cfg.reward.is_success(&self.landing()),
+            success: s.touchdown.is_some() && self.cfg.reward.is_success(&self.touchdown_landing()),
             episode_return: self.episode_return,
             length: self.steps,
             landing: self.landing.as_ref().map(|l| l.report()),
@@ -619,6 +619,11 @@ impl CatEnv {
     /// The flight underneath (read-only).
     pub fn flight(&self) -> &Flight {
         &self.flight
+    }
+
+    /// The rapier landing of this episode, from touch-down on (with `landing` set).
+    pub fn landing(&self) -> Option<&RapierLanding> {
+        self.landing.as_ref()
     }
 
     /// Whether the current episode has ended.

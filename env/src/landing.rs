@@ -837,6 +837,8 @@ pub struct LandingConfig {
     /// force plate's bandwidth): rigid contact stops an impact within a step,
     /// so its instantaneous force grows as 1/step and means nothing alone.
     pub force_window_s: f64,
+    /// Record a [`LandingSample`] every rapier step (for plots).
+    pub record_trace: bool,
 }
 
 impl Default for LandingConfig {
@@ -855,6 +857,7 @@ impl Default for LandingConfig {
             rest_tilt_deg: 30.0,
             rest_speed_m_s: 0.05,
             force_window_s: 0.005,
+            record_trace: false,
         }
     }
 }
@@ -925,6 +928,21 @@ pub struct LandingReport {
     pub resting_on: [bool; 4],
 }
 
+/// The landing at one rapier step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LandingSample {
+    /// Time since touch-down, s.
+    pub t_s: f64,
+    pub tilt_front_deg: f64,
+    pub tilt_back_deg: f64,
+    /// q − q_ref per servo (order of [`crate::flight::JOINT_NAMES`]), rad.
+    pub slip_rad: [f64; 5],
+    /// Total ground force, N (this step's).
+    pub ground_force_n: f64,
+    /// Kinetic energy, J.
+    pub kinetic_energy_j: f64,
+}
+
 /// A landing in progress: rapier from the touch-down on, with the servos.
 #[derive(Debug, Clone)]
 pub struct Landing {
@@ -948,6 +966,7 @@ pub struct Landing {
     requested: f64,
     /// Mechanical energy above which the run has blown up, J.
     ke_guard: f64,
+    trace: Vec<LandingSample>,
     touching: [bool; 4],
 }
 
@@ -997,6 +1016,7 @@ impl Landing {
             signed_work: 0.0,
             requested: 0.0,
             ke_guard: 10.0 * robot_ke + 10.0,
+            trace: Vec::new(),
             touching: [false; 4],
         })
     }
@@ -1091,6 +1111,17 @@ impl Landing {
         }
         let mean = self.impulses.iter().sum::<Vector3<f64>>() / (window as f64 * dt);
         self.peak_force = self.peak_force.max(mean.norm());
+        if self.cfg.record_trace {
+            let [tf, tb] = self.robot.tilts_deg();
+            self.trace.push(LandingSample {
+                t_s: self.robot.time,
+                tilt_front_deg: tf,
+                tilt_back_deg: tb,
+                slip_rad: std::array::from_fn(|j| q[j] - self.servo_ref[j].angle),
+                ground_force_n: force.norm(),
+                kinetic_energy_j: self.robot.kinetic_energy(),
+            });
+        }
         self.touching = touching;
         // Nothing but the servos adds mechanical energy after touch-down, and
         // they cannot add more than a few joules: ten times the hand-over's
@@ -1122,6 +1153,11 @@ impl Landing {
             com_height_m: r.com().z,
             com_vertical_velocity_m_s: r.linear_momentum().z / m,
         })
+    }
+
+    /// The samples recorded so far (with [`LandingConfig::record_trace`]).
+    pub fn trace(&self) -> &[LandingSample] {
+        &self.trace
     }
 
     /// The robot underneath.

@@ -10,7 +10,7 @@ use crate::learned::LearnedPolicy;
 use crate::rollout::{fly_table, Ending};
 use crate::table::ServoTable;
 use cat_env::cat_env::{ACT_DIM, OBS_DIM};
-use cat_env::landing::{Landing, LandingConfig, LandingReport};
+use cat_env::landing::{Landing, LandingConfig, LandingReport, LandingSample};
 use cat_env::vec_env::derive_seed;
 use cat_env::{ActionMode, CatEnv, EnvConfig, FlightSummary, Randomization, RobotModel};
 use rand::SeedableRng;
@@ -191,12 +191,13 @@ pub fn run_episode_with(
 /// figures and the landing's outcome. An open-loop table flies exactly (as
 /// [`run_episode`]) and, with `Follow` servos, goes on giving its commands;
 /// a learned policy drives [`CatEnv`] through the landing phase.
+/// With `landing.record_trace`, the landing's samples come back too.
 pub fn land_episode(
     policy: &dyn Policy,
     cfg: &EnvConfig,
     seed: u64,
     landing: LandingConfig,
-) -> anyhow::Result<(FlightSummary, LandingReport)> {
+) -> anyhow::Result<(FlightSummary, LandingReport, Vec<LandingSample>)> {
     if let Some(table) = policy.as_table() {
         let mut env = CatEnv::new(*cfg)?;
         let (_, info) = env.reset(Some(seed))?;
@@ -214,7 +215,7 @@ pub fn land_episode(
             l.set_servo_rates(&table.command_at(td.time_s + l.robot().time_s()));
             l.advance(dt)?;
         }
-        return Ok((summary, l.report()));
+        return Ok((summary, l.report(), l.trace().to_vec()));
     }
     let cfg = EnvConfig {
         landing: Some(landing),
@@ -238,7 +239,11 @@ pub fn land_episode(
         if s.terminated {
             let report = s.info.outcome.and_then(|o| o.landing);
             let report = report.ok_or_else(|| anyhow::anyhow!("no landing report"))?;
-            return Ok((summary.expect("touched down"), report));
+            let trace = env
+                .landing()
+                .map(|l| l.trace().to_vec())
+                .unwrap_or_default();
+            return Ok((summary.expect("touched down"), report, trace));
         }
     }
 }

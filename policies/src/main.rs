@@ -99,6 +99,9 @@ enum Command {
         /// With --landing rapier: rapier steps per 1/60 s frame.
         #[arg(long, default_value_t = 16)]
         landing_substeps: u32,
+        /// With --landing rapier: plot tilts, joint slips, ground force and kinetic energy after touch-down to this PNG.
+        #[arg(long)]
+        landing_plot: Option<PathBuf>,
         #[command(flatten)]
         common: Common,
     },
@@ -326,6 +329,7 @@ fn run(cli: Cli) -> Result<()> {
             landing_servos,
             landing_time,
             landing_substeps,
+            landing_plot,
             common,
         } => {
             let model = common.model()?;
@@ -374,10 +378,15 @@ fn run(cli: Cli) -> Result<()> {
                         duration_s: landing_time,
                         substeps: landing_substeps,
                         servos,
+                        record_trace: landing_plot.is_some(),
                         ..LandingConfig::default()
                     };
                     let seed = cat_env::vec_env::derive_seed(seed, 0);
-                    let (summary, report) = land_episode(policy.as_ref(), &cfg, seed, lcfg)?;
+                    let (summary, report, trace) = land_episode(policy.as_ref(), &cfg, seed, lcfg)?;
+                    if let Some(p) = &landing_plot {
+                        cat_policies::plot::landing(p, &trace)?;
+                        eprintln!("wrote {}", p.display());
+                    }
                     let flight = EvalReport::from(&summary);
                     if json {
                         let mut v = serde_json::to_value(flight)?;

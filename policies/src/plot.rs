@@ -234,3 +234,41 @@ pub fn histogram(
     root.present()?;
     Ok(())
 }
+
+/// The landing after touch-down: tilts, joint slips, ground force, kinetic energy.
+pub fn landing(path: &Path, trace: &[cat_env::landing::LandingSample]) -> anyhow::Result<()> {
+    anyhow::ensure!(!trace.is_empty(), "no landing samples to plot");
+    let line = |label, f: &dyn Fn(&cat_env::landing::LandingSample) -> f64| Series {
+        label,
+        points: trace.iter().map(|s| (s.t_s, f(s))).collect(),
+        markers_only: false,
+    };
+    let slips: Vec<Series> = cat_env::flight::JOINT_NAMES
+        .iter()
+        .enumerate()
+        .map(|(j, name)| line(name, &|s| s.slip_rad[j].to_degrees()))
+        .collect();
+    panels(
+        path,
+        "After touch-down (rapier3d)",
+        "time since touch-down (s)",
+        &[
+            (
+                "landing tilt (deg)",
+                vec![
+                    line("front half", &|s| s.tilt_front_deg),
+                    line("back half", &|s| s.tilt_back_deg),
+                ],
+            ),
+            ("joint slip q - q_ref (deg)", slips),
+            (
+                "ground force (N)",
+                vec![line("total", &|s| s.ground_force_n)],
+            ),
+            (
+                "kinetic energy (J)",
+                vec![line("robot", &|s| s.kinetic_energy_j)],
+            ),
+        ],
+    )
+}
