@@ -30,7 +30,7 @@ pub const N_SENSOR_OBS: usize = 19;
 /// Length of an action.
 pub const ACT_DIM: usize = 5;
 
-/// Every observation element, in order, with its unit. [sensor] or [privileged].
+/// Every observation element, in order, with its unit, marked `[sensor]` or `[privileged]`.
 pub const OBS_NAMES: [&str; OBS_DIM] = [
     "q2 fore-leg swing, rad [sensor]",
     "q3 hind-leg swing, rad [sensor]",

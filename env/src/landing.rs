@@ -63,7 +63,7 @@ pub const BACK_YOKE: usize = 5;
 /// rapier's step: its default 60 Hz frame.
 pub const RAPIER_FRAME_S: f64 = 1.0 / 60.0;
 
-/// The servo joints, order of [`JOINT_NAMES`]: (parent, child, axis in S and
+/// The servo joints, order of [`crate::flight::JOINT_NAMES`]: (parent, child, axis in S and
 /// pivot in S at the reference shape q = 0). The axis is the one about which a
 /// positive joint angle turns the child relative to the parent.
 fn joint_layout(mp: &MassProperties) -> [(usize, usize, Vector3<f64>, Vector3<f64>); 5] {
@@ -88,7 +88,7 @@ fn joint_layout(mp: &MassProperties) -> [(usize, usize, Vector3<f64>, Vector3<f6
 }
 
 /// Insertion order of the joints from the root F outward (indices into
-/// [`JOINT_NAMES`]): servos 5, 7, 9, then the legs 2 and 3.
+/// [`crate::flight::JOINT_NAMES`]): servos 5, 7, 9, then the legs 2 and 3.
 const INSERT_ORDER: [usize; 5] = [2, 3, 4, 0, 1];
 
 /// A rotation whose x axis is `axis` (unit).
@@ -228,7 +228,7 @@ impl std::fmt::Debug for RapierRobot {
 }
 
 impl RapierRobot {
-    /// Build the robot at shape `q` (rad, order of [`JOINT_NAMES`]), with the front
+    /// Build the robot at shape `q` (rad, order of [`crate::flight::JOINT_NAMES`]), with the front
     /// half's centre of mass at `front_position` and axes `front_rotation` (world),
     /// at rest.
     pub fn new(
@@ -561,7 +561,7 @@ impl RapierRobot {
         self.gravity = g;
     }
 
-    /// Joint angles (unwrapped), rad, order of [`JOINT_NAMES`].
+    /// Joint angles (unwrapped), rad, order of [`crate::flight::JOINT_NAMES`].
     pub fn joint_angles(&self) -> [f64; 5] {
         self.angles
     }
@@ -914,7 +914,7 @@ pub struct LandingReport {
     pub rest_tilt_front_deg: f64,
     pub rest_tilt_back_deg: f64,
     /// Largest |q − q_ref| per servo during the landing (order of
-    /// [`JOINT_NAMES`]), rad: how far the impact forced each joint back.
+    /// [`crate::flight::JOINT_NAMES`]), rad: how far the impact forced each joint back.
     pub joint_slip_rad: [f64; 5],
     /// Servo work after touch-down, Σ ∫|τ q̇| dt, J.
     pub energy_after_touchdown_j: f64,

@@ -87,7 +87,7 @@ pub fn line_chart(
     Ok(())
 }
 
-/// A heat map of `values[i][j]` at (xs[i], ys[j]), with each cell's value printed.
+/// A heat map of `values[i][j]` at `(xs[i], ys[j])`, with each cell's value printed.
 pub fn heat_map(
     path: &Path,
     title: &str,

@@ -26,7 +26,7 @@ struct Cli {
     /// Release preset: `paper` (MODEL.md's exact drop) or `robust` (randomised).
     #[arg(long, default_value = "paper")]
     preset: String,
-    /// Run folder (default: runs/<timestamp>).
+    /// Run folder (default: `runs/<timestamp>`).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Continue the run in this folder from its latest checkpoint.
