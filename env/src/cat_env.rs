@@ -158,7 +158,7 @@ pub struct EnvConfig {
     /// Largest RK4 step of the flight, s.
     pub max_step_s: f64,
     /// Simulate the landing with rapier3d after touch-down (None: the episode
-    /// ends at touch-down). Slower: about 30 ms of wall time per landing.
+    /// ends at touch-down). Slower: about 28 ms of wall time per landing.
     /// With it, the episode goes on through the landing, the policy driving
     /// the servos when [`LandingConfig::servos`] is `Follow`.
     pub landing: Option<LandingConfig>,
