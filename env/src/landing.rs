@@ -238,6 +238,21 @@ impl RapierRobot {
         front_position: &Vector3<f64>,
         q: &[f64; 5],
     ) -> Result<Self, LandingError> {
+        let rest = (Vector3::zeros(), Vector3::zeros(), [0.0; 5]);
+        Self::with_state(model, cfg, (front_rotation, front_position, q), rest)
+    }
+
+    /// The robot in a given state: `pose` is the front half's rotation and
+    /// centre of mass (world) and the joint angles; `motion` the front half's
+    /// velocity and angular velocity (world) and the joint rates (as
+    /// [`RapierRobot::set_state`]).
+    fn with_state(
+        model: &RobotModel,
+        cfg: RapierRobotConfig,
+        pose: (&Matrix3<f64>, &Vector3<f64>, &[f64; 5]),
+        motion: (Vector3<f64>, Vector3<f64>, [f64; 5]),
+    ) -> Result<Self, LandingError> {
+        let (front_rotation, front_position, q) = pose;
         model
             .validate()
             .map_err(|e| LandingError::Config(e.to_string()))?;
@@ -401,35 +416,28 @@ impl RapierRobot {
             time: 0.0,
         };
         robot.multibody_mut().damping_mut().fill(0.0);
-        robot.set_state(
-            front_rotation,
-            front_position,
-            q,
-            &Vector3::zeros(),
-            &Vector3::zeros(),
-            &[0.0; 5],
-        );
+        let (v, w, qd) = motion;
+        robot.set_state(front_rotation, front_position, q, &v, &w, &qd);
         Ok(robot)
     }
 
     /// The rapier robot in the exact flight's state: every body's pose and
     /// velocity, the joint angles and rates. Gravity is the flight's.
     pub fn from_flight(flight: &Flight, cfg: RapierRobotConfig) -> Result<Self, LandingError> {
-        let mut robot = RapierRobot::new(
+        let mut robot = RapierRobot::with_state(
             flight.model(),
             cfg,
-            &flight.body_rotation(FRONT),
-            &flight.body_position(FRONT),
-            &flight.joint_angles(),
+            (
+                &flight.body_rotation(FRONT),
+                &flight.body_position(FRONT),
+                &flight.joint_angles(),
+            ),
+            (
+                flight.body_velocity_world(FRONT),
+                flight.body_angular_velocity_world(FRONT),
+                flight.joint_rates(),
+            ),
         )?;
-        robot.set_state(
-            &flight.body_rotation(FRONT),
-            &flight.body_position(FRONT),
-            &flight.joint_angles(),
-            &flight.body_velocity_world(FRONT),
-            &flight.body_angular_velocity_world(FRONT),
-            &flight.joint_rates(),
-        );
         robot.gravity = Vector3::new(0.0, 0.0, -flight.gravity_m_s2());
         Ok(robot)
     }
@@ -690,26 +698,19 @@ impl RapierRobot {
         Some(out)
     }
 
-    /// Drive every joint with rapier's motor, a spring-damper solved implicitly
-    /// (force-based): toward angle `target[j] + dt · rate[j]` at rate `rate[j]`
-    /// with gains `stiffness` (N m/rad) and `damping` (N m s/rad), at most
-    /// `max_torque[j]` (N m). `None` switches the motors off.
-    pub fn set_servo_motors(
-        &mut self,
-        target: Option<(&[f64; 5], &[f64; 5])>,
-        stiffness: f64,
-        damping: f64,
-        max_torque: &[f64; 5],
-    ) {
+    /// Drive every joint with rapier's velocity motor toward `rates` (rad/s):
+    /// no spring, an infinitely stiff damper, no torque bound. `None` switches
+    /// the motors off.
+    fn set_velocity_motors(&mut self, rates: Option<&[f64; 5]>) {
         let links: [usize; 5] = std::array::from_fn(|j| self.joints[j].4);
         let mb = self.multibody_mut();
         for j in 0..5 {
             let data = &mut mb.link_mut(links[j]).expect("link").joint.data;
-            match target {
-                Some((q, qd)) => {
-                    data.set_motor(rp::JointAxis::AngX, q[j], qd[j], stiffness, damping)
+            match rates {
+                Some(r) => {
+                    data.set_motor(rp::JointAxis::AngX, 0.0, r[j], 0.0, 1e12)
                         .set_motor_model(rp::JointAxis::AngX, rp::MotorModel::ForceBased)
-                        .set_motor_max_force(rp::JointAxis::AngX, max_torque[j]);
+                        .set_motor_max_force(rp::JointAxis::AngX, f64::MAX);
                 }
                 None => data.motor_axes = rp::JointAxesMask::empty(),
             }
@@ -783,12 +784,11 @@ impl RapierRobot {
             let target = shape(t_next, self);
             let q = self.angles;
             let rates: [f64; 5] = std::array::from_fn(|j| (target[j] - q[j]) / self.params.dt);
-            // A pure velocity motor: no spring, an infinitely stiff damper.
-            self.set_servo_motors(Some((&q, &rates)), 0.0, 1e12, &[f64::MAX; 5]);
+            self.set_velocity_motors(Some(&rates));
             self.step();
             flip.sample(&belly_normal(&self.body_rotation(FRONT)));
         }
-        self.set_servo_motors(None, 0.0, 0.0, &[0.0; 5]);
+        self.set_velocity_motors(None);
         flip.flip_deg()
     }
 }

@@ -279,6 +279,14 @@ fn print_found<S>(
     Ok(())
 }
 
+/// MODEL.md's release from a centre-of-mass height of `height_m`.
+fn drop_release(height_m: f64) -> Release {
+    Release {
+        com_height_m: height_m,
+        ..Release::paper()
+    }
+}
+
 /// The landing's outcome as a table for the terminal.
 fn landing_table(r: &LandingReport) -> String {
     let slip: Vec<String> = r
@@ -494,10 +502,7 @@ fn run(cli: Cli) -> Result<()> {
                 evals_per_restart: evals,
                 seed,
                 max_step_s: common.max_step,
-                release: Release {
-                    com_height_m: height,
-                    ..Release::paper()
-                },
+                release: drop_release(height),
             };
             let best = tune_paper(&model, &cfg)?;
             if let Some(p) = &out {
@@ -537,10 +542,7 @@ fn run(cli: Cli) -> Result<()> {
                         tilt_deg: tilt,
                         seed,
                         max_step_s: common.max_step,
-                        release: Release {
-                            com_height_m: height,
-                            ..Release::paper()
-                        },
+                        release: drop_release(height),
                         ..TuneConfig::default()
                     };
                     tune_paper(&model, &cfg)?.table
@@ -552,10 +554,7 @@ fn run(cli: Cli) -> Result<()> {
                 period_s: period,
                 seed,
                 max_step_s: common.max_step,
-                release: Release {
-                    com_height_m: height,
-                    ..Release::paper()
-                },
+                release: drop_release(height),
             };
             let best = optimize_table(&model, &start, &cfg)?;
             if let Some(p) = &out {

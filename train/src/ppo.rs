@@ -519,17 +519,22 @@ impl Trainer {
 
     /// The energy weight of the curriculum at this update.
     pub fn energy_weight(&self) -> f64 {
-        let frac = (self.update as f64 / self.num_updates().max(1) as f64).min(1.0);
-        self.cfg.energy_weight_start
-            + frac * (self.cfg.energy_weight_end - self.cfg.energy_weight_start)
+        let c = &self.cfg;
+        self.curriculum(c.energy_weight_start, c.energy_weight_end, 1.0)
     }
 
     /// The landing-ready weight of the curriculum at this update.
     pub fn ready_weight(&self) -> f64 {
-        let ramp = self.num_updates().max(1) as f64 * self.cfg.ready_ramp.max(1e-9);
+        let c = &self.cfg;
+        self.curriculum(c.ready_weight_start, c.ready_weight_end, c.ready_ramp)
+    }
+
+    /// A weight going linearly from `start` to `end` over the first `over`
+    /// fraction of the updates, then holding.
+    fn curriculum(&self, start: f64, end: f64, over: f64) -> f64 {
+        let ramp = self.num_updates().max(1) as f64 * over.max(1e-9);
         let frac = (self.update as f64 / ramp).min(1.0);
-        self.cfg.ready_weight_start
-            + frac * (self.cfg.ready_weight_end - self.cfg.ready_weight_start)
+        start + frac * (end - start)
     }
 
     /// Collect one rollout of `num_steps` steps in every environment, with GAE.
