@@ -4,10 +4,10 @@
 //!
 //! `cargo run --release --example rapier_flight`
 
-use cat_env::landing::{RapierRobot, RapierRobotConfig};
-use cat_env::{Flight, FlightConfig, Release, RobotModel};
+use cat_env::landing::RapierRobotConfig;
+use cat_env::{Release, RobotModel};
 use cat_policies::paper::PaperSchedule;
-use cat_policies::rollout::{drive_table, fly_table, Ending};
+use cat_policies::rollout::{fly_table, rapier_flip, Ending};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let model = RobotModel::paper();
@@ -28,26 +28,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("|---|---|---|---|---|---|");
     for iterations in [1, 4] {
         for dt in [2e-3, 1e-3, 5e-4, 2e-4, 1e-4] {
-            let cfg = FlightConfig {
-                ground: false,
-                ..FlightConfig::default()
-            };
-            let mut shape = Flight::new(&model, &release, cfg)?;
             let start = std::time::Instant::now();
-            let mut robot = RapierRobot::from_flight(
-                &shape,
-                RapierRobotConfig {
-                    dt_s: dt,
-                    solver_iterations: iterations,
-                    ..RapierRobotConfig::default()
-                },
-            )?;
+            let cfg = RapierRobotConfig {
+                dt_s: dt,
+                solver_iterations: iterations,
+                ..RapierRobotConfig::default()
+            };
             let mut max_l: f64 = 0.0;
-            let flip = robot.fly_prescribed(t_end, |t, r| {
+            let flip = rapier_flip(&model, &release, &table, t_end, cfg, |r| {
                 max_l = max_l.max(r.angular_momentum().norm());
-                drive_table(&mut shape, &table, t).expect("finite table");
-                shape.joint_angles()
-            });
+            })?;
             println!(
                 "| {:.1} ms | {iterations} | {flip:.3} | {:+.3} | {max_l:.1e} | {:.2} |",
                 dt * 1e3,

@@ -163,24 +163,12 @@ fn rapier_flies_the_paper_schedule_to_the_exact_flip_within_0_2_degrees() {
     let ending = cat_policies::rollout::Ending::FreeFall { time_s: t_end };
     let (exact, _) = fly_table(&model, &release, &table, ending, 1e-4).unwrap();
     let flip_at = |dt: f64, iterations: usize| {
-        let cfg = FlightConfig {
-            ground: false,
-            ..FlightConfig::default()
+        let cfg = RapierRobotConfig {
+            dt_s: dt,
+            solver_iterations: iterations,
+            ..RapierRobotConfig::default()
         };
-        let mut shape = Flight::new(&model, &release, cfg).unwrap();
-        let mut robot = RapierRobot::from_flight(
-            &shape,
-            RapierRobotConfig {
-                dt_s: dt,
-                solver_iterations: iterations,
-                ..RapierRobotConfig::default()
-            },
-        )
-        .unwrap();
-        robot.fly_prescribed(t_end, |t, _| {
-            cat_policies::rollout::drive_table(&mut shape, &table, t).unwrap();
-            shape.joint_angles()
-        })
+        cat_policies::rollout::rapier_flip(&model, &release, &table, t_end, cfg, |_| {}).unwrap()
     };
     let fine = flip_at(1e-4, 4);
     assert!(

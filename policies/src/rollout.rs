@@ -1,6 +1,7 @@
 //! Flying an open-loop servo table exactly: a step boundary at every row.
 
 use crate::table::ServoTable;
+use cat_env::landing::{RapierRobot, RapierRobotConfig};
 use cat_env::{Flight, FlightConfig, FlightError, FlightSummary, Release, RobotModel};
 
 /// How a release ends.
@@ -56,4 +57,36 @@ pub fn fly_table(
     let mut flight = Flight::new(model, release, cfg)?;
     drive_table(&mut flight, table, t_end)?;
     Ok((flight.summary(), flight))
+}
+
+/// `table` flown by rapier3d without a ground, for `t_end` s: rapier's
+/// multibody integrates the attitude while its velocity motors follow the
+/// exact shape trajectory ([`RapierRobot::fly_prescribed`]). Returns rapier's
+/// flip angle, degrees; `observe` sees the robot before each step.
+pub fn rapier_flip(
+    model: &RobotModel,
+    release: &Release,
+    table: &ServoTable,
+    t_end: f64,
+    cfg: RapierRobotConfig,
+    mut observe: impl FnMut(&RapierRobot),
+) -> anyhow::Result<f64> {
+    let free_fall = FlightConfig {
+        ground: false,
+        ..FlightConfig::default()
+    };
+    let mut shape = Flight::new(model, release, free_fall)?;
+    let mut robot = RapierRobot::from_flight(&shape, cfg)?;
+    let mut failed = None;
+    let flip = robot.fly_prescribed(t_end, |t, r| {
+        observe(r);
+        if let Err(e) = drive_table(&mut shape, table, t) {
+            failed.get_or_insert(e);
+        }
+        shape.joint_angles()
+    });
+    match failed {
+        Some(e) => Err(e.into()),
+        None => Ok(flip),
+    }
 }
