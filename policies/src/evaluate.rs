@@ -10,7 +10,7 @@ use crate::learned::LearnedPolicy;
 use crate::rollout::{fly_table, Ending};
 use crate::table::ServoTable;
 use cat_env::cat_env::{ACT_DIM, OBS_DIM};
-use cat_env::landing::{Landing, LandingConfig, LandingReport, LandingSample};
+use cat_env::landing::{Landing, LandingReport, LandingSample};
 use cat_env::vec_env::derive_seed;
 use cat_env::{ActionMode, CatEnv, EnvConfig, FlightSummary, Randomization, RobotModel};
 use rand::SeedableRng;
@@ -84,8 +84,14 @@ pub struct TracePoint {
 /// One evaluated release.
 #[derive(Debug, Clone)]
 pub struct Episode {
+    /// The flight, to touch-down.
     pub summary: FlightSummary,
     pub trace: Vec<TracePoint>,
+    /// The rapier landing's outcome, when the config has a landing and the
+    /// flight touched down.
+    pub landing: Option<LandingReport>,
+    /// Its samples, when the landing config records them.
+    pub landing_trace: Vec<LandingSample>,
 }
 
 /// The environment config of a preset for evaluation.
@@ -125,7 +131,8 @@ pub fn run_episode_with(
         let ending = Ending::TouchDown {
             max_time_s: cfg.max_time_s,
         };
-        let (summary, _) = fly_table(&info.model, &info.release, table, ending, cfg.max_step_s)?;
+        let (summary, flight) =
+            fly_table(&info.model, &info.release, table, ending, cfg.max_step_s)?;
         let mut trace = Vec::new();
         if with_trace {
             // Sample the exact flight every 5 ms for plots.
@@ -150,7 +157,24 @@ pub fn run_episode_with(
                 servo_rates: table.command_at(f.time_s()),
             });
         }
-        return Ok(Episode { summary, trace });
+        let (mut landing, mut landing_trace) = (None, Vec::new());
+        if let (Some(lcfg), Some(td)) = (cfg.landing, summary.touchdown) {
+            // The table goes on giving its commands (used with `Follow` servos).
+            let mut l = Landing::start(&flight, lcfg)?;
+            let dt = 1.0 / cfg.control_hz;
+            while !l.is_over() {
+                l.set_servo_rates(&table.command_at(td.time_s + l.robot().time_s()));
+                l.advance(dt)?;
+            }
+            landing = Some(l.report());
+            landing_trace = l.trace().to_vec();
+        }
+        return Ok(Episode {
+            summary,
+            trace,
+            landing,
+            landing_trace,
+        });
     }
     let mut trace = Vec::new();
     loop {
@@ -160,7 +184,7 @@ pub fn run_episode_with(
         } else {
             policy.servo_rates(t, &obs, &info.model)
         };
-        if with_trace {
+        if with_trace && env.landing().is_none() {
             trace.push(TracePoint {
                 t_s: t,
                 joints_rad: env.flight().joint_angles(),
@@ -184,68 +208,12 @@ pub fn run_episode_with(
     Ok(Episode {
         summary: env.flight().summary(),
         trace,
+        landing: env.landing().map(|l| l.report()),
+        landing_trace: env
+            .landing()
+            .map(|l| l.trace().to_vec())
+            .unwrap_or_default(),
     })
-}
-
-/// One release flown to touch-down and landed by rapier3d: the flight's
-/// figures and the landing's outcome. An open-loop table flies exactly (as
-/// [`run_episode`]) and, with `Follow` servos, goes on giving its commands;
-/// a learned policy drives [`CatEnv`] through the landing phase.
-/// With `landing.record_trace`, the landing's samples come back too.
-pub fn land_episode(
-    policy: &dyn Policy,
-    cfg: &EnvConfig,
-    seed: u64,
-    landing: LandingConfig,
-) -> anyhow::Result<(FlightSummary, LandingReport, Vec<LandingSample>)> {
-    if let Some(table) = policy.as_table() {
-        let mut env = CatEnv::new(*cfg)?;
-        let (_, info) = env.reset(Some(seed))?;
-        let ending = Ending::TouchDown {
-            max_time_s: cfg.max_time_s,
-        };
-        let (summary, flight) =
-            fly_table(&info.model, &info.release, table, ending, cfg.max_step_s)?;
-        let td = summary.touchdown.ok_or_else(|| {
-            anyhow::anyhow!("the flight did not touch down by {} s", cfg.max_time_s)
-        })?;
-        let mut l = Landing::start(&flight, landing)?;
-        let dt = 1.0 / cfg.control_hz;
-        while !l.is_over() {
-            l.set_servo_rates(&table.command_at(td.time_s + l.robot().time_s()));
-            l.advance(dt)?;
-        }
-        return Ok((summary, l.report(), l.trace().to_vec()));
-    }
-    let cfg = EnvConfig {
-        landing: Some(landing),
-        ..*cfg
-    };
-    let mut env = CatEnv::new(cfg)?;
-    let (mut obs, info) = env.reset(Some(seed))?;
-    let mut summary = None;
-    loop {
-        let t = env.flight().time_s();
-        let rates = policy.servo_rates(t, &obs, &info.model);
-        let action: [f32; ACT_DIM] = std::array::from_fn(|j| rates[j] as f32);
-        let s = env.step(&action)?;
-        obs = s.obs;
-        if summary.is_none() && env.flight().touchdown().is_some() {
-            summary = Some(env.flight().summary());
-        }
-        if s.truncated {
-            anyhow::bail!("the flight did not touch down by {} s", cfg.max_time_s);
-        }
-        if s.terminated {
-            let report = s.info.outcome.and_then(|o| o.landing);
-            let report = report.ok_or_else(|| anyhow::anyhow!("no landing report"))?;
-            let trace = env
-                .landing()
-                .map(|l| l.trace().to_vec())
-                .unwrap_or_default();
-            return Ok((summary.expect("touched down"), report, trace));
-        }
-    }
 }
 
 /// `n` releases of `policy` in parallel, the i-th reset with `derive_seed(seed, i)`.

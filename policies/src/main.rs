@@ -5,7 +5,7 @@ use anyhow::{bail, Context, Result};
 use cat_env::landing::{LandingConfig, LandingReport, LandingServos};
 use cat_env::{Release, RobotModel};
 use cat_policies::evaluate::{
-    episodes_csv, evaluate_many_with, land_episode, preset_config, run_episode_with, EvalStats,
+    episodes_csv, evaluate_many_with, preset_config, run_episode_with, EvalStats,
 };
 use cat_policies::report::EvalReport;
 use cat_policies::rollout::{fly_table, Ending};
@@ -390,7 +390,15 @@ fn run(cli: Cli) -> Result<()> {
                         ..LandingConfig::default()
                     };
                     let seed = cat_env::vec_env::derive_seed(seed, 0);
-                    let (summary, report, trace) = land_episode(policy.as_ref(), &cfg, seed, lcfg)?;
+                    let cfg = cat_env::EnvConfig {
+                        landing: Some(lcfg),
+                        ..cfg
+                    };
+                    let episode = run_episode_with(policy.as_ref(), &cfg, seed, false, false)?;
+                    let (summary, trace) = (episode.summary, episode.landing_trace);
+                    let report = episode.landing.ok_or_else(|| {
+                        anyhow::anyhow!("the flight did not touch down by {} s", cfg.max_time_s)
+                    })?;
                     if let Some(p) = &landing_plot {
                         cat_policies::plot::landing(p, &trace)?;
                         eprintln!("wrote {}", p.display());
