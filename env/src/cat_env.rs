@@ -479,35 +479,18 @@ impl CatEnv {
                 ActionMode::ServoRates => a,
             };
         }
-        if self.landing.is_some() {
-            return self.step_landing(rates, clipped);
-        }
-        self.flight.set_servo_rates(&rates)?;
-        let touched = self.flight.advance(self.dt);
+        let (reward, terminated, truncated) = if self.landing.is_some() {
+            let (reward, over) = self.step_landing(&rates)?;
+            (reward, over, false)
+        } else {
+            self.step_flight(&rates)?
+        };
         self.steps += 1;
-        let e = self.flight.energy().total_j();
-        let mut reward = self.cfg.reward.energy_cost(e - self.energy_so_far);
-        self.energy_so_far = e;
-        let truncated = !touched && self.flight.time_s() >= self.cfg.max_time_s - 1e-12;
+        self.episode_return += reward;
         let mut info = StepInfo {
             clipped,
             outcome: None,
         };
-        if touched {
-            reward += self.cfg.reward.terminal(&self.touchdown_landing());
-        }
-        // With the rapier landing, touch-down hands over instead of ending.
-        let mut terminated = touched;
-        if let (true, Some(cfg)) = (touched, self.cfg.landing) {
-            let mut landing = RapierLanding::start(&self.flight, cfg)?;
-            landing.set_servo_rates(&rates);
-            terminated = landing.is_over();
-            if terminated {
-                reward += self.landing_reward(&landing.report());
-            }
-            self.landing = Some(landing);
-        }
-        self.episode_return += reward;
         if terminated || truncated {
             self.done = true;
             info.outcome = Some(self.outcome());
@@ -521,38 +504,45 @@ impl CatEnv {
         })
     }
 
-    /// A step of the landing phase: the servos follow `rates` (or hold).
-    fn step_landing(
-        &mut self,
-        rates: [f64; ACT_DIM],
-        clipped: [bool; ACT_DIM],
-    ) -> Result<StepResult, EnvError> {
+    /// A control step of the flight: (reward, terminated, truncated).
+    fn step_flight(&mut self, rates: &[f64; ACT_DIM]) -> Result<(f64, bool, bool), EnvError> {
+        self.flight.set_servo_rates(rates)?;
+        let touched = self.flight.advance(self.dt);
+        let e = self.flight.energy().total_j();
+        let mut reward = self.cfg.reward.energy_cost(e - self.energy_so_far);
+        self.energy_so_far = e;
+        let truncated = !touched && self.flight.time_s() >= self.cfg.max_time_s - 1e-12;
+        if touched {
+            reward += self.cfg.reward.terminal(&self.touchdown_landing());
+        }
+        // With the rapier landing, touch-down hands over instead of ending.
+        let mut terminated = touched;
+        if let (true, Some(cfg)) = (touched, self.cfg.landing) {
+            let mut landing = RapierLanding::start(&self.flight, cfg)?;
+            landing.set_servo_rates(rates);
+            terminated = landing.is_over();
+            if terminated {
+                reward += self.landing_reward(&landing.report());
+            }
+            self.landing = Some(landing);
+        }
+        Ok((reward, terminated, truncated))
+    }
+
+    /// A control step of the landing phase, the servos following `rates` (or
+    /// holding): (reward, whether the landing is over).
+    fn step_landing(&mut self, rates: &[f64; ACT_DIM]) -> Result<(f64, bool), EnvError> {
         let landing = self.landing.as_mut().expect("in the landing phase");
-        landing.set_servo_rates(&rates);
+        landing.set_servo_rates(rates);
         let before = landing.work_j();
         let over = landing.advance(self.dt)?;
-        let mut reward = self.cfg.reward.energy_cost(landing.work_j() - before);
-        let report = landing.report();
-        self.steps += 1;
-        if over {
-            reward += self.landing_reward(&report);
+        let work = landing.work_j() - before;
+        let report = over.then(|| landing.report());
+        let mut reward = self.cfg.reward.energy_cost(work);
+        if let Some(r) = report {
+            reward += self.landing_reward(&r);
         }
-        self.episode_return += reward;
-        let mut info = StepInfo {
-            clipped,
-            outcome: None,
-        };
-        if over {
-            self.done = true;
-            info.outcome = Some(self.outcome());
-        }
-        Ok(StepResult {
-            obs: self.observe(),
-            reward,
-            terminated: over,
-            truncated: false,
-            info,
-        })
+        Ok((reward, over))
     }
 
     fn landing_reward(&self, report: &LandingReport) -> f64 {
