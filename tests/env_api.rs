@@ -192,3 +192,50 @@ fn random_action_fuzz_robust_preset() {
         }
     }
 }
+
+#[test]
+fn the_mirror_image_of_an_episode_is_an_episode() {
+    // The robot is symmetric about S's x-z plane. A mirrored release, flown
+    // with mirrored actions, must give the mirrored observations
+    // (MIRROR_OBS_SIGN, MIRROR_ACT_SIGN) and the same reward, energy and tilts.
+    use cat_env::cat_env::{MIRROR_ACT_SIGN, MIRROR_OBS_SIGN};
+    let cfg = robust(ActionMode::Normalized);
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    for episode in 0..4 {
+        let mut env = CatEnv::new(cfg).unwrap();
+        let (obs0, info) = env.reset(Some(100 + episode)).unwrap();
+        assert!(
+            info.release.spin_rad_s.norm() > 0.0,
+            "an asymmetric release"
+        );
+        let mut twin = CatEnv::new(cfg).unwrap();
+        let mut twin_obs = twin
+            .reset_to(&info.model, &info.release.mirrored())
+            .unwrap();
+        let mut obs = obs0;
+        for step in 0.. {
+            for i in 0..OBS_DIM {
+                let want = MIRROR_OBS_SIGN[i] * obs[i];
+                assert!(
+                    (twin_obs[i] - want).abs() < 1e-5,
+                    "episode {episode} step {step} obs[{i}]: {} against {want}",
+                    twin_obs[i]
+                );
+            }
+            let a = random_action(&mut rng, 1.0);
+            let b: [f32; ACT_DIM] = std::array::from_fn(|j| MIRROR_ACT_SIGN[j] * a[j]);
+            let (s, t) = (env.step(&a).unwrap(), twin.step(&b).unwrap());
+            assert!((s.reward - t.reward).abs() < 1e-9 * (1.0 + s.reward.abs()));
+            assert_eq!(s.terminated, t.terminated);
+            if s.terminated || s.truncated {
+                let (o, p) = (s.info.outcome.unwrap(), t.info.outcome.unwrap());
+                assert!((o.tilt_front_deg - p.tilt_front_deg).abs() < 1e-6);
+                assert!((o.tilt_back_deg - p.tilt_back_deg).abs() < 1e-6);
+                assert!((o.energy.total_j() - p.energy.total_j()).abs() < 1e-9);
+                assert!(step > 10, "a whole flight");
+                break;
+            }
+            (obs, twin_obs) = (s.obs, t.obs);
+        }
+    }
+}

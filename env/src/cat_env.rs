@@ -58,6 +58,24 @@ pub const OBS_NAMES: [&str; OBS_DIM] = [
     "gravity direction z, back half axes [privileged]",
 ];
 
+/// The robot's mirror symmetry (through S's x-z plane: world y, the twists
+/// q5 and q9 and their rates reversed) acting on an observation: element i of
+/// the mirrored state's observation is `MIRROR_OBS_SIGN[i]` times element i of
+/// this one's. Polar vectors in a half's axes (gravity) flip their y, axial
+/// ones (the gyro) their x and z. Tested as an exact symmetry of the dynamics
+/// (`tests/env_api.rs`). Trainers use it to augment their data.
+pub const MIRROR_OBS_SIGN: [f32; OBS_DIM] = [
+    1.0, 1.0, -1.0, 1.0, 1.0, -1.0, 1.0, // q2, q3, sin q5, cos q5, q7, sin q9, cos q9
+    1.0, 1.0, -1.0, 1.0, -1.0, // joint rates
+    -1.0, 1.0, -1.0, // gyro
+    1.0, -1.0, 1.0, // gravity, front axes
+    1.0, 1.0, 1.0, // time, height, vertical velocity
+    1.0, -1.0, 1.0, // gravity, back axes
+];
+
+/// The mirror symmetry acting on an action: the twist rates reversed.
+pub const MIRROR_ACT_SIGN: [f32; ACT_DIM] = [1.0, 1.0, -1.0, 1.0, -1.0];
+
 /// Names of the action elements.
 pub const ACT_NAMES: [&str; ACT_DIM] = [
     "servo 2 rate (fore legs), rad/s",
@@ -396,6 +414,24 @@ impl CatEnv {
             self.rng = ChaCha8Rng::seed_from_u64(s);
         }
         let (model, release) = self.sample_release();
+        self.start(model, release)?;
+        Ok((self.observe(), ResetInfo { release, model }))
+    }
+
+    /// Start an episode from a given robot and release instead of a sampled one
+    /// (Gymnasium's `reset` with options). The environment's random stream is
+    /// left as it was.
+    pub fn reset_to(
+        &mut self,
+        model: &RobotModel,
+        release: &Release,
+    ) -> Result<[f32; OBS_DIM], EnvError> {
+        model.validate().map_err(FlightError::from)?;
+        self.start(*model, *release)?;
+        Ok(self.observe())
+    }
+
+    fn start(&mut self, model: RobotModel, release: Release) -> Result<(), EnvError> {
         self.flight = Flight::new(&model, &release, flight_config(&self.cfg))?;
         self.servo_limits = model.servos.rate_limit_rad_s;
         self.energy_so_far = 0.0;
@@ -403,7 +439,7 @@ impl CatEnv {
         self.steps = 0;
         self.done = false;
         self.landing = None;
-        Ok((self.observe(), ResetInfo { release, model }))
+        Ok(())
     }
 
     fn sample_release(&mut self) -> (RobotModel, Release) {

@@ -45,6 +45,24 @@ pub struct Release {
 }
 
 impl Release {
+    /// The mirror image through S's x-z plane (the robot is symmetric about
+    /// it): world y and every twist reversed. Roll 180° + φ becomes 180° − φ,
+    /// pitch is kept, and the spin, an axial vector, becomes (−x, y, −z).
+    pub fn mirrored(&self) -> Self {
+        let m = nalgebra::Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, 1.0));
+        let r = m * self.attitude.to_rotation_matrix().into_inner() * m;
+        let [q2, q3, q5, q7, q9] = self.shape_rad;
+        let w = self.spin_rad_s;
+        let v = self.com_velocity_m_s;
+        Release {
+            attitude: UnitQuaternion::from_matrix(&r),
+            shape_rad: [q2, q3, -q5, q7, -q9],
+            spin_rad_s: Vector3::new(-w.x, w.y, -w.z),
+            com_height_m: self.com_height_m,
+            com_velocity_m_s: Vector3::new(v.x, -v.y, v.z),
+        }
+    }
+
     /// MODEL.md's release: at rest, belly up (S turned 180° about world x),
     /// q = (0, 0, 0, 60°, 0), centre of mass 2 m above the ground.
     pub fn paper() -> Self {
