@@ -455,12 +455,10 @@ mod tests {
             vec![[1.0; 5]; 100],
         )
         .unwrap();
-        assert!(
-            matches!(
-                table_header_c(&t, 0.02, (0, 0), None, 1024),
-                Err(ExportError::OverBudget { bytes: 1000, .. })
-            ) == false
-        );
+        assert!(!matches!(
+            table_header_c(&t, 0.02, (0, 0), None, 1024),
+            Err(ExportError::OverBudget { bytes: 1000, .. })
+        ));
         assert!(matches!(
             table_header_c(&t, 0.02, (0, 0), None, 999),
             Err(ExportError::OverBudget {
