@@ -47,6 +47,9 @@ struct Cli {
     /// Tilt inside which the reward's sharp attitude term is full, degrees.
     #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().precise_tolerance_deg)]
     precise_tolerance: f64,
+    /// Tilt scale of the reward's sharp attitude term, degrees.
+    #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().precise_scale_deg)]
+    precise_scale: f64,
     #[command(flatten)]
     ppo: PpoConfig,
 }
@@ -88,6 +91,7 @@ fn run(cli: Cli) -> Result<()> {
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
             let reward = cat_env::reward::RewardConfig {
                 precise_tolerance_deg: cli.precise_tolerance,
+                precise_scale_deg: cli.precise_scale,
                 ..Default::default()
             };
             let trainer = Trainer::with_reward(

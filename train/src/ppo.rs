@@ -34,8 +34,10 @@ pub struct PpoConfig {
     /// Control steps per environment per rollout. 256: about 8 whole episodes (~31 steps) per env.
     #[arg(long, default_value_t = 256)]
     pub num_steps: usize,
-    /// Adam learning rate. 3e-4: CleanRL's default for continuous control.
-    #[arg(long, default_value_t = 3e-4)]
+    /// Adam learning rate (annealed). 2e-3: with CleanRL's 3e-4 the policy kept
+    /// the fast twist it found first, at 3.4 to 4.8 J; this one spreads the
+    /// motion over the whole fall, at about 0.5 J (README).
+    #[arg(long, default_value_t = 2e-3)]
     pub learning_rate: f64,
     /// Anneal the learning rate linearly to 0. Stabilises the last updates.
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
@@ -58,6 +60,13 @@ pub struct PpoConfig {
     /// Entropy bonus. 0: the Gaussian's std is learned; the target is a precise landing.
     #[arg(long, default_value_t = 0.0)]
     pub ent_coef: f64,
+    /// Weight of the bound loss, Σ over servos of the squared excess of the mean
+    /// action beyond ±1 (rl_games' `bounds_loss_coef`). A mean far past the
+    /// clip makes every sample the same clipped action, so exploration of that
+    /// servo stops (legs left pinned at their limit). 0: off.
+    #[arg(long, default_value_t = 0.0)]
+    #[serde(default)]
+    pub bound_coef: f64,
     /// Value loss weight. 0.5: CleanRL's default.
     #[arg(long, default_value_t = 0.5)]
     pub vf_coef: f64,
@@ -70,8 +79,9 @@ pub struct PpoConfig {
     /// Width of each of the two hidden layers. 64: CleanRL's default.
     #[arg(long, default_value_t = 64)]
     pub hidden: usize,
-    /// Initial log-std of the Gaussian. −0.5: explores ±60 % of the servo range at first.
-    #[arg(long, default_value_t = -0.5)]
+    /// Initial log-std of the Gaussian. −1: explores ±37 % of the servo range at
+    /// first; at −0.5 (±60 %) the legs flail, and some runs kept a costly leg swing.
+    #[arg(long, default_value_t = -1.0, allow_negative_numbers = true)]
     pub init_log_std: f64,
     /// Clip of normalised observations and scaled rewards. 10: CleanRL's wrappers'.
     #[arg(long, default_value_t = 10.0)]
@@ -276,10 +286,13 @@ impl Net {
     }
 }
 
-/// Adam whose moments we own (candle-nn's are private), so they can be checkpointed.
+/// Adam whose moments we own (candle-nn's are private), so they can be
+/// checkpointed. It runs on the host, over flat f32 slices: at these sizes a
+/// dozen candle ops per parameter tensor cost more than the arithmetic.
 pub struct Adam {
-    pub m: Vec<Tensor>,
-    pub v: Vec<Tensor>,
+    /// First and second moments, one flat vector per parameter (the net's order).
+    pub m: Vec<Vec<f32>>,
+    pub v: Vec<Vec<f32>>,
     pub step: u64,
     pub eps: f64,
 }
@@ -289,35 +302,36 @@ impl Adam {
     const BETA2: f64 = 0.999;
 
     pub fn new(net: &Net, eps: f64) -> Result<Self> {
-        let zeros = |v: &Var| v.as_tensor().zeros_like();
+        let zeros: Vec<Vec<f32>> = net
+            .vars
+            .iter()
+            .map(|v| vec![0.0; v.as_tensor().elem_count()])
+            .collect();
         Ok(Adam {
-            m: net
-                .vars
-                .iter()
-                .map(zeros)
-                .collect::<candle_core::Result<_>>()?,
-            v: net
-                .vars
-                .iter()
-                .map(zeros)
-                .collect::<candle_core::Result<_>>()?,
+            m: zeros.clone(),
+            v: zeros,
             step: 0,
             eps,
         })
     }
 
-    /// One step with gradients `grads` (already clipped), learning rate `lr`.
-    pub fn step(&mut self, net: &Net, grads: &[Tensor], lr: f64) -> Result<()> {
+    /// One step with gradients `grads` (flat, already clipped), learning rate `lr`.
+    pub fn step(&mut self, net: &Net, grads: &[Vec<f32>], lr: f64) -> Result<()> {
         self.step += 1;
-        let bc1 = 1.0 - Self::BETA1.powi(self.step as i32);
-        let bc2 = 1.0 - Self::BETA2.powi(self.step as i32);
+        let (b1, b2) = (Self::BETA1 as f32, Self::BETA2 as f32);
+        let bc1 = (1.0 - Self::BETA1.powi(self.step as i32)) as f32;
+        let bc2 = (1.0 - Self::BETA2.powi(self.step as i32)) as f32;
+        let (eps, lr) = (self.eps as f32, lr as f32);
         for (i, (var, g)) in net.vars.iter().zip(grads).enumerate() {
-            self.m[i] = ((&self.m[i] * Self::BETA1)? + (g * (1.0 - Self::BETA1))?)?;
-            self.v[i] = ((&self.v[i] * Self::BETA2)? + (g.sqr()? * (1.0 - Self::BETA2))?)?;
-            let m_hat = (&self.m[i] / bc1)?;
-            let v_hat = (&self.v[i] / bc2)?;
-            let update = (m_hat / (v_hat.sqrt()? + self.eps)?)?;
-            var.set(&(var.as_tensor() - (update * lr)?)?)?;
+            let x = var.as_tensor();
+            let mut w = x.flatten_all()?.to_vec1::<f32>()?;
+            let (m, v) = (&mut self.m[i], &mut self.v[i]);
+            for k in 0..w.len() {
+                m[k] = b1 * m[k] + (1.0 - b1) * g[k];
+                v[k] = b2 * v[k] + (1.0 - b2) * g[k] * g[k];
+                w[k] -= lr * (m[k] / bc1) / ((v[k] / bc2).sqrt() + eps);
+            }
+            var.set(&Tensor::from_vec(w, x.dims(), &Device::Cpu)?)?;
         }
         Ok(())
     }
@@ -752,36 +766,32 @@ impl Trainer {
                 let v_unclipped = (&v - &ret_t)?.sqr()?;
                 let v_clipped = ((&val_t + (&v - &val_t)?.clamp(-c, c)?)? - &ret_t)?.sqr()?;
                 let v_loss = (v_unclipped.maximum(&v_clipped)?.mean_all()? * 0.5)?;
-                let loss = ((&pg_loss - (&entropy * self.cfg.ent_coef)?)?
+                let mut loss = ((&pg_loss - (&entropy * self.cfg.ent_coef)?)?
                     + (&v_loss * self.cfg.vf_coef)?)?;
-
+                if self.cfg.bound_coef > 0.0 {
+                    let excess = (mu.abs()? - 1.0)?.relu()?;
+                    let bound_loss = excess.sqr()?.sum(D::Minus1)?.mean_all()?;
+                    loss = (loss + (bound_loss * self.cfg.bound_coef)?)?;
+                }
                 let grads = loss.backward()?;
-                let mut gs: Vec<Tensor> = self
+                let mut gs: Vec<Vec<f32>> = self
                     .net
                     .vars
                     .iter()
-                    .map(|v| {
-                        grads
-                            .get(v.as_tensor())
-                            .cloned()
-                            .unwrap_or(v.as_tensor().zeros_like().expect("zeros"))
+                    .map(|v| match grads.get(v.as_tensor()) {
+                        Some(g) => g.flatten_all()?.to_vec1::<f32>(),
+                        None => Ok(vec![0.0; v.as_tensor().elem_count()]),
                     })
-                    .collect();
-                let norm2: f64 = gs
+                    .collect::<candle_core::Result<_>>()?;
+                let norm = gs
                     .iter()
-                    .map(|g| {
-                        g.sqr()
-                            .and_then(|x| x.sum_all())
-                            .and_then(|x| x.to_scalar::<f32>())
-                    })
-                    .sum::<candle_core::Result<f32>>()? as f64;
-                let norm = norm2.sqrt();
+                    .flatten()
+                    .map(|g| (*g as f64) * (*g as f64))
+                    .sum::<f64>()
+                    .sqrt();
                 if norm > self.cfg.max_grad_norm {
-                    let k = self.cfg.max_grad_norm / (norm + 1e-6);
-                    gs = gs
-                        .iter()
-                        .map(|g| g * k)
-                        .collect::<candle_core::Result<_>>()?;
+                    let k = (self.cfg.max_grad_norm / (norm + 1e-6)) as f32;
+                    gs.iter_mut().flatten().for_each(|g| *g *= k);
                 }
                 self.adam.step(&self.net, &gs, lr)?;
 

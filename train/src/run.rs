@@ -12,7 +12,6 @@
 use crate::ppo::{Adam, Net, PpoConfig, RunningMeanStd, Trainer, UpdateStats};
 use crate::tensorboard::EventWriter;
 use anyhow::{Context, Result};
-use candle_core::{Device, Tensor};
 use cat_policies::io::write_atomic;
 use cat_policies::learned::{
     read_safetensors, resolve_checkpoint, safetensors_bytes, write_checkpoint_dir, NamedTensors,
@@ -173,11 +172,9 @@ pub fn save_checkpoint(t: &Trainer, run_dir: &Path) -> Result<PathBuf> {
     policy.meta.trainer_state["obs_rms"] = serde_json::to_value(&t.obs_rms)?;
     let mut opt: NamedTensors = NamedTensors::new();
     for (i, name) in t.net.names.iter().enumerate() {
+        let dims = t.net.vars[i].as_tensor().dims().to_vec();
         for (kind, x) in [("m", &t.adam.m[i]), ("v", &t.adam.v[i])] {
-            opt.insert(
-                format!("{kind}.{name}"),
-                (x.dims().to_vec(), x.flatten_all()?.to_vec1::<f32>()?),
-            );
+            opt.insert(format!("{kind}.{name}"), (dims.clone(), x.clone()));
         }
     }
     let dir = run_dir.join("checkpoints");
@@ -236,7 +233,12 @@ pub fn resume(run_dir: &Path, threads: usize) -> Result<Trainer> {
             let (shape, data) = opt.get(&format!("{kind}.{name}")).with_context(|| {
                 format!("{}: optimizer state lacks {kind}.{name}", ck.display())
             })?;
-            *slot = Tensor::from_vec(data.clone(), shape.as_slice(), &Device::Cpu)?;
+            anyhow::ensure!(
+                shape.as_slice() == t.net.vars[i].as_tensor().dims(),
+                "{}: optimizer state {kind}.{name} has shape {shape:?}, not the network's",
+                ck.display()
+            );
+            *slot = data.clone();
         }
     }
     adam.step = serde_json::from_value(get("adam_step")?.clone())?;

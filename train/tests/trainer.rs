@@ -58,9 +58,9 @@ fn a_checkpoint_resumes_with_its_optimiser_state() {
     assert_eq!(r.adam.step, t.adam.step);
     assert_eq!(r.obs_rms, t.obs_rms);
     assert_eq!(r.rng.get_word_pos(), t.rng.get_word_pos());
-    let m_a: Vec<f32> = t.adam.m[0].flatten_all().unwrap().to_vec1().unwrap();
-    let m_b: Vec<f32> = r.adam.m[0].flatten_all().unwrap().to_vec1().unwrap();
-    assert_eq!(m_a, m_b);
+    assert_eq!(r.adam.m, t.adam.m);
+    assert_eq!(r.adam.v, t.adam.v);
+    assert!(t.adam.m.iter().flatten().any(|x| *x != 0.0));
     assert_eq!(r.policy().unwrap().tensors(), t.policy().unwrap().tensors());
     // The saved policy is what `policies eval --policy RUN_DIR` loads.
     let loaded = LearnedPolicy::load(dir.path()).unwrap();
@@ -87,4 +87,57 @@ fn resuming_from_a_folder_without_a_checkpoint_is_refused() {
     .unwrap();
     let err = format!("{:#}", resume(dir.path(), 1).err().unwrap());
     assert!(err.contains("holds no checkpoint.json"), "{err}");
+}
+
+/// The mean action of a fresh trainer's actor, averaged over the states of a
+/// rollout, after its head's biases are set to `bias` and it has learned for
+/// `updates` updates.
+fn mean_action_after(bound_coef: f64, bias: f32, updates: usize) -> Vec<f32> {
+    let cfg = PpoConfig {
+        bound_coef,
+        ..small()
+    };
+    let mut t = Trainer::new(cfg, "paper", RobotModel::paper(), 2, 1, 11).unwrap();
+    let i = t
+        .net
+        .names
+        .iter()
+        .position(|n| n == "actor.2.bias")
+        .unwrap();
+    let b = candle_core::Tensor::new(&[bias; 5], &candle_core::Device::Cpu).unwrap();
+    t.net.vars[i].set(&b).unwrap();
+    for _ in 0..updates {
+        t.iterate().unwrap();
+    }
+    let p = t.policy().unwrap();
+    let r = t.collect().unwrap();
+    let rows = r.obs.len() / cat_env::cat_env::OBS_DIM;
+    let mut mean = vec![0.0; 5];
+    for z in r.obs.chunks_exact(cat_env::cat_env::OBS_DIM) {
+        for (m, a) in mean.iter_mut().zip(p.actor.forward(z)) {
+            *m += a / rows as f32;
+        }
+    }
+    mean
+}
+
+#[test]
+fn the_bound_loss_brings_a_saturated_mean_back_into_range() {
+    // Mean actions of 3, far past the ±1 clip: every sample is the same full
+    // rate, so the surrogate alone cannot tell where to move them.
+    let free = mean_action_after(0.0, 3.0, 3);
+    let bound = mean_action_after(1.0, 3.0, 3);
+    for j in 0..5 {
+        assert!(
+            free[j] > 2.9,
+            "servo {j}: {} without the bound loss",
+            free[j]
+        );
+        assert!(
+            bound[j] < free[j] - 0.2,
+            "servo {j}: {} with the bound loss, {} without",
+            bound[j],
+            free[j]
+        );
+    }
 }
