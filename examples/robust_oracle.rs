@@ -11,7 +11,6 @@ use cat_env::vec_env::derive_seed;
 use cat_env::{CatEnv, EnvConfig, Randomization};
 use cat_policies::paper::PaperSchedule;
 use cat_policies::search::{optimize_table, OptimizeConfig};
-use cat_policies::table::ServoTable;
 use rayon::prelude::*;
 use std::path::Path;
 
@@ -33,14 +32,7 @@ fn main() -> anyhow::Result<()> {
     let tuned: PaperSchedule = serde_json::from_value(json["parameters"].clone())?;
     let tuned = tuned.to_table()?;
     // Its mirror image: both twists the other way round.
-    let mirror = ServoTable::new(
-        tuned.times_s.clone(),
-        tuned
-            .rates
-            .iter()
-            .map(|r| [r[0], r[1], -r[2], r[3], -r[4]])
-            .collect(),
-    )?;
+    let mirror = tuned.mirrored();
     let cfg = EnvConfig {
         randomization: Randomization::ROBUST,
         ..EnvConfig::default()

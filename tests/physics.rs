@@ -230,15 +230,10 @@ fn paper_schedule_flip_is_converged_at_the_default_step() {
 fn negated_twists_give_the_mirrored_flip() {
     let model = RobotModel::paper();
     let table = PaperSchedule::baseline().to_table().unwrap();
-    let mirrored = ServoTable::new(
-        table.times_s.clone(),
-        table
-            .rates
-            .iter()
-            .map(|r| [r[0], r[1], -r[2], r[3], -r[4]])
-            .collect(),
-    )
-    .unwrap();
+    let mirrored = table.mirrored();
+    for (a, b) in table.rates.iter().zip(&mirrored.rates) {
+        assert_eq!([a[0], a[1], -a[2], a[3], -a[4]], *b);
+    }
     let ending = Ending::FreeFall { time_s: 0.65 };
     let (a, fa) = fly_table(&model, &Release::paper(), &table, ending, 5e-3).unwrap();
     let (b, fb) = fly_table(&model, &Release::paper(), &mirrored, ending, 5e-3).unwrap();

@@ -97,6 +97,21 @@ impl ServoTable {
         }
     }
 
+    /// The mirror image of the schedule (both twists reversed,
+    /// `cat_env::cat_env::MIRROR_ACT_SIGN`): flown from the mirrored release,
+    /// it gives the mirrored flight.
+    pub fn mirrored(&self) -> ServoTable {
+        let sign = cat_env::cat_env::MIRROR_ACT_SIGN;
+        ServoTable {
+            times_s: self.times_s.clone(),
+            rates: self
+                .rates
+                .iter()
+                .map(|r| std::array::from_fn(|j| f64::from(sign[j]) * r[j]))
+                .collect(),
+        }
+    }
+
     /// Number of rows.
     pub fn len(&self) -> usize {
         self.times_s.len()
