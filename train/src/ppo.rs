@@ -301,18 +301,18 @@ impl Adam {
     const BETA1: f64 = 0.9;
     const BETA2: f64 = 0.999;
 
-    pub fn new(net: &Net, eps: f64) -> Result<Self> {
+    pub fn new(net: &Net, eps: f64) -> Self {
         let zeros: Vec<Vec<f32>> = net
             .vars
             .iter()
             .map(|v| vec![0.0; v.as_tensor().elem_count()])
             .collect();
-        Ok(Adam {
+        Adam {
             m: zeros.clone(),
             v: zeros,
             step: 0,
             eps,
-        })
+        }
     }
 
     /// One step with gradients `grads` (flat, already clipped), learning rate `lr`.
@@ -460,7 +460,7 @@ impl Trainer {
         env_cfg.reward = reward;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let net = Net::new(&cfg, &mut rng)?;
-        let adam = Adam::new(&net, cfg.adam_eps)?;
+        let adam = Adam::new(&net, cfg.adam_eps);
         let envs = VecEnv::new(env_cfg, n_envs, threads, rng.random())?;
         Ok(Trainer {
             env_cfg,

@@ -227,7 +227,7 @@ pub fn resume(run_dir: &Path, threads: usize) -> Result<Trainer> {
     let tensors = read_safetensors(&ck.join("policy.safetensors"))?;
     t.net = Net::from_tensors(&tensors, cfg.hidden)?;
     let opt = read_safetensors(&ck.join("optimizer.safetensors"))?;
-    let mut adam = Adam::new(&t.net, cfg.adam_eps)?;
+    let mut adam = Adam::new(&t.net, cfg.adam_eps);
     for (i, name) in t.net.names.iter().enumerate() {
         for (kind, slot) in [("m", &mut adam.m[i]), ("v", &mut adam.v[i])] {
             let (shape, data) = opt.get(&format!("{kind}.{name}")).with_context(|| {
