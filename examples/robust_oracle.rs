@@ -5,12 +5,17 @@
 //! deterministic). CMA-ES is not a proof of optimality, so the oracle's success
 //! rate is a lower bound on what is possible, and an estimate of it.
 //!
-//! `cargo run --release --example robust_oracle -- [releases] [evals per start]`
+//! Starts: the cheapest tune-paper schedule and its mirror image, and, given a
+//! learned policy, the table of its own commands on that release.
+//!
+//! `cargo run --release --example robust_oracle -- [releases] [evals per start] [policy dir]`
 
 use cat_env::vec_env::derive_seed;
 use cat_env::{CatEnv, EnvConfig, Randomization};
+use cat_policies::evaluate::run_episode;
 use cat_policies::paper::PaperSchedule;
 use cat_policies::search::{optimize_table, OptimizeConfig};
+use cat_policies::{LearnedPolicy, Policy, ServoTable};
 use rayon::prelude::*;
 use std::path::Path;
 
@@ -25,6 +30,12 @@ fn main() -> anyhow::Result<()> {
         .map(|a| a.parse())
         .transpose()?
         .unwrap_or(20_000);
+    let learned: Option<Box<dyn Policy>> = args
+        .next()
+        .map(|dir| -> anyhow::Result<Box<dyn Policy>> {
+            Ok(Box::new(LearnedPolicy::load(Path::new(&dir))?))
+        })
+        .transpose()?;
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(
         root.join("results/tune_paper_5deg.json"),
@@ -37,14 +48,22 @@ fn main() -> anyhow::Result<()> {
         randomization: Randomization::ROBUST,
         ..EnvConfig::default()
     };
+    let starts = 2 + learned.is_some() as usize;
     let rows: Vec<anyhow::Result<Row>> = (0..n)
         .into_par_iter()
         .map(|i| {
             let seed = derive_seed(0, i as u64);
             let mut env = CatEnv::new(cfg)?;
             let (_, info) = env.reset(Some(seed))?;
+            let mut starts = vec![tuned.clone(), mirror.clone()];
+            if let Some(policy) = &learned {
+                // The policy's own commands on this release, one row per control step.
+                let episode = run_episode(policy.as_ref(), &cfg, seed, true)?;
+                let (times, rates) = episode.trace.iter().map(|p| (p.t_s, p.servo_rates)).unzip();
+                starts.push(ServoTable::new(times, rates)?);
+            }
             let mut best: Option<cat_policies::search::Found<()>> = None;
-            for (k, start) in [&tuned, &mirror].into_iter().enumerate() {
+            for (k, start) in starts.iter().enumerate() {
                 let o = OptimizeConfig {
                     tilt_deg: 10.0,
                     evals,
@@ -66,7 +85,7 @@ fn main() -> anyhow::Result<()> {
                     best = Some(found);
                 }
             }
-            let b = best.expect("two starts");
+            let b = best.expect("at least two starts");
             Ok((
                 i as u64,
                 info.release.com_height_m,
@@ -85,7 +104,7 @@ fn main() -> anyhow::Result<()> {
         println!("{i},{h:.3},{tf:.3},{tb:.3},{s},{e:.4}");
     }
     eprintln!(
-        "oracle success: {ok} / {n} = {:.1} % ({evals} evaluations per start, two starts)",
+        "oracle success: {ok} / {n} = {:.1} % ({evals} evaluations per start, {starts} starts)",
         100.0 * ok as f64 / n as f64
     );
     Ok(())

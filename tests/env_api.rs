@@ -239,3 +239,58 @@ fn the_mirror_image_of_an_episode_is_an_episode() {
         }
     }
 }
+
+#[test]
+fn the_release_spread_can_be_widened_between_resets() {
+    let (paper, robust) = (Randomization::PAPER, Randomization::ROBUST);
+    assert_eq!(paper.lerp(&robust, 0.0), paper);
+    assert_eq!(paper.lerp(&robust, 1.0), robust);
+    assert_eq!(paper.lerp(&robust, 7.0), robust, "s is clamped to [0, 1]");
+    let half = paper.lerp(&robust, 0.5);
+    assert_eq!(half.drop_height_m, [1.6, 2.5]);
+    assert_eq!(
+        (half.roll_deg, half.pitch_deg, half.spin_rad_s),
+        (22.5, 10.0, 0.5)
+    );
+
+    let mut env = CatEnv::new(EnvConfig::default()).unwrap();
+    let (_, exact) = env.reset(Some(3)).unwrap();
+    env.set_randomization(half).unwrap();
+    let mut heights = Vec::new();
+    for k in 0..200 {
+        let (_, info) = env.reset(Some(k)).unwrap();
+        let h = info.release.com_height_m;
+        assert!((1.6..=2.5).contains(&h), "height {h}");
+        assert!(info.release.spin_rad_s.norm() <= 0.5 + 1e-12);
+        // Roll and pitch stay within the half spread: the belly normal is
+        // at most 22.5° + 10° away from straight up at release.
+        let up = info.release.attitude * nalgebra::Vector3::new(0.0, 0.0, -1.0);
+        assert!(up.z.acos().to_degrees() <= 32.5 + 1e-9, "{up:?}");
+        heights.push(h);
+    }
+    assert!(heights.iter().any(|h| *h < 1.8) && heights.iter().any(|h| *h > 2.3));
+    // Back to none: the exact release again, whatever the seed.
+    env.set_randomization(paper).unwrap();
+    assert_eq!(env.reset(Some(99)).unwrap().1.release, exact.release);
+    // A spread that cannot be sampled is refused, and the old one kept.
+    for bad in [
+        Randomization {
+            roll_deg: -1.0,
+            ..robust
+        },
+        Randomization {
+            drop_height_m: [3.0, 1.2],
+            ..robust
+        },
+        Randomization {
+            spin_rad_s: f64::NAN,
+            ..robust
+        },
+    ] {
+        assert!(matches!(
+            env.set_randomization(bad),
+            Err(EnvError::Config(_))
+        ));
+        assert_eq!(env.config().randomization, paper);
+    }
+}

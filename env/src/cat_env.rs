@@ -152,6 +152,43 @@ impl Randomization {
         servo_limit_spread: 0.0,
     };
 
+    /// The spread a fraction `s` of the way from `self` to `other`: every
+    /// spread and both drop-height bounds linearly (for curricula that widen
+    /// the releases from [`Randomization::PAPER`] to a preset). `s` is clamped
+    /// to [0, 1].
+    pub fn lerp(&self, other: &Randomization, s: f64) -> Randomization {
+        let s = s.clamp(0.0, 1.0);
+        let l = |a: f64, b: f64| a + s * (b - a);
+        Randomization {
+            roll_deg: l(self.roll_deg, other.roll_deg),
+            pitch_deg: l(self.pitch_deg, other.pitch_deg),
+            spin_rad_s: l(self.spin_rad_s, other.spin_rad_s),
+            drop_height_m: [
+                l(self.drop_height_m[0], other.drop_height_m[0]),
+                l(self.drop_height_m[1], other.drop_height_m[1]),
+            ],
+            mass_spread: l(self.mass_spread, other.mass_spread),
+            servo_limit_spread: l(self.servo_limit_spread, other.servo_limit_spread),
+        }
+    }
+
+    /// Why this spread cannot be sampled, if it cannot.
+    fn check(&self) -> Result<(), EnvError> {
+        let [h0, h1] = self.drop_height_m;
+        if h0 <= h1
+            && h0 > 0.0
+            && (0.0..1.0).contains(&self.mass_spread)
+            && (0.0..1.0).contains(&self.servo_limit_spread)
+            && self.spin_rad_s >= 0.0
+            && self.roll_deg >= 0.0
+            && self.pitch_deg >= 0.0
+        {
+            Ok(())
+        } else {
+            Err(EnvError::Config(format!("bad randomisation {self:?}")))
+        }
+    }
+
     /// A preset by name: `paper` or `robust`.
     pub fn preset(name: &str) -> Option<Randomization> {
         match name {
@@ -300,18 +337,7 @@ impl CatEnv {
                 cfg.max_time_s
             )));
         }
-        let r = cfg.randomization;
-        let [h0, h1] = r.drop_height_m;
-        if !(h0 <= h1
-            && h0 > 0.0
-            && r.mass_spread >= 0.0
-            && r.mass_spread < 1.0
-            && r.servo_limit_spread >= 0.0
-            && r.servo_limit_spread < 1.0
-            && r.spin_rad_s >= 0.0)
-        {
-            return Err(EnvError::Config(format!("bad randomisation {r:?}")));
-        }
+        cfg.randomization.check()?;
         if let Some(l) = &cfg.landing {
             l.validate()?;
         }
@@ -640,6 +666,14 @@ impl CatEnv {
     /// Change the reward weights (from the next step on): for curricula.
     pub fn set_reward(&mut self, reward: RewardConfig) {
         self.cfg.reward = reward;
+    }
+
+    /// Change the release spread (from the next reset on): for curricula.
+    /// A spread that cannot be sampled is refused and the old one kept.
+    pub fn set_randomization(&mut self, randomization: Randomization) -> Result<(), EnvError> {
+        randomization.check()?;
+        self.cfg.randomization = randomization;
+        Ok(())
     }
 
     /// The flight underneath (read-only).

@@ -109,6 +109,12 @@ pub struct PpoConfig {
     #[arg(long, default_value_t = 1.0)]
     #[serde(default = "one")]
     pub ready_ramp: f64,
+    /// Fraction of training over which the release spread widens linearly from
+    /// MODEL.md's exact drop to the preset's (then holds). 0: the preset's
+    /// spread from the first update.
+    #[arg(long, default_value_t = 0.0)]
+    #[serde(default)]
+    pub spread_ramp: f64,
 }
 
 fn one() -> f64 {
@@ -347,6 +353,10 @@ pub struct UpdateStats {
     pub clip_fraction: f64,
     pub explained_variance: f64,
     pub learning_rate: f64,
+    /// The curriculum's energy weight (reward per J) and release spread
+    /// (0 exact drop, 1 the preset's) during the rollout.
+    pub energy_weight: f64,
+    pub release_spread: f64,
     /// Wall time of the rollout and of the learning phase, s.
     pub collect_s: f64,
     pub learn_s: f64,
@@ -461,11 +471,12 @@ impl Trainer {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let net = Net::new(&cfg, &mut rng)?;
         let adam = Adam::new(&net, cfg.adam_eps);
-        let envs = VecEnv::new(env_cfg, n_envs, threads, rng.random())?;
-        Ok(Trainer {
+        let envs_seed = rng.random();
+        let mut t = Trainer {
             env_cfg,
             preset: preset.to_string(),
-            envs,
+            // Replaced below, once the curriculum's first spread is known.
+            envs: VecEnv::new(env_cfg, 1, 1, 0)?,
             adam,
             net,
             obs_rms: RunningMeanStd::new(OBS_DIM),
@@ -476,7 +487,9 @@ impl Trainer {
             update: 0,
             seed,
             cfg,
-        })
+        };
+        t.envs = VecEnv::new(t.env_config_now(), n_envs, threads, envs_seed)?;
+        Ok(t)
     }
 
     /// Updates in the whole run.
@@ -522,9 +535,12 @@ impl Trainer {
 
     /// One rollout and one learning phase. Returns the episodes that ended and the update's losses.
     pub fn iterate(&mut self) -> Result<(RolloutStats, UpdateStats)> {
+        let (energy_weight, release_spread) = (self.energy_weight(), self.spread());
         let mut r = self.collect()?;
         let t_learn = std::time::Instant::now();
         let mut upd = self.learn(&r)?;
+        upd.energy_weight = energy_weight;
+        upd.release_spread = release_spread;
         upd.collect_s = r.collect_s;
         upd.learn_s = t_learn.elapsed().as_secs_f64();
         self.update += 1;
@@ -543,6 +559,26 @@ impl Trainer {
         self.curriculum(c.ready_weight_start, c.ready_weight_end, c.ready_ramp)
     }
 
+    /// How far the release spread has widened at this update, 0 (MODEL.md's
+    /// exact drop) to 1 (the preset's).
+    pub fn spread(&self) -> f64 {
+        if self.cfg.spread_ramp <= 0.0 {
+            1.0
+        } else {
+            self.curriculum(0.0, 1.0, self.cfg.spread_ramp)
+        }
+    }
+
+    /// The environment config at this update: the preset's, with the
+    /// curriculum's reward weights and release spread.
+    pub fn env_config_now(&self) -> EnvConfig {
+        let mut cfg = self.env_cfg;
+        cfg.reward.energy_per_j = self.energy_weight();
+        cfg.reward.ready = self.ready_weight();
+        cfg.randomization = Randomization::PAPER.lerp(&self.env_cfg.randomization, self.spread());
+        cfg
+    }
+
     /// A weight going linearly from `start` to `end` over the first `over`
     /// fraction of the updates, then holding.
     fn curriculum(&self, start: f64, end: f64, over: f64) -> f64 {
@@ -553,12 +589,11 @@ impl Trainer {
 
     /// Collect one rollout of `num_steps` steps in every environment, with GAE.
     pub fn collect(&mut self) -> Result<Rollout> {
-        self.env_cfg.reward.energy_per_j = self.energy_weight();
-        self.env_cfg.reward.ready = self.ready_weight();
-        let reward = self.env_cfg.reward;
+        let now = self.env_config_now();
+        self.env_cfg.reward = now.reward;
         self.envs.for_each_env(|_, env, _| {
-            env.set_reward(reward);
-            Ok(())
+            env.set_reward(now.reward);
+            env.set_randomization(now.randomization)
         })?;
         let (n, t_len) = (self.envs.num_envs(), self.cfg.num_steps);
         let batch = n * t_len;

@@ -103,6 +103,8 @@ impl RunLog {
             ("losses/clipfrac", u.clip_fraction),
             ("losses/explained_variance", u.explained_variance),
             ("charts/learning_rate", u.learning_rate),
+            ("charts/energy_weight", u.energy_weight),
+            ("charts/release_spread", u.release_spread),
             ("charts/SPS", sps),
         ];
         if e.count > 0 {
@@ -257,7 +259,7 @@ pub fn resume(run_dir: &Path, threads: usize) -> Result<Trainer> {
     t.rng.set_word_pos(pos.parse()?);
     // Fresh episodes from a seed of their own: the envs' mid-episode state is not saved.
     t.envs = cat_env::VecEnv::new(
-        t.env_cfg,
+        t.env_config_now(),
         num_envs,
         threads,
         cat_env::vec_env::derive_seed(seed, t.update),

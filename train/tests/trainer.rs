@@ -141,3 +141,43 @@ fn the_bound_loss_brings_a_saturated_mean_back_into_range() {
         );
     }
 }
+
+#[test]
+fn the_release_spread_curriculum_starts_at_the_exact_drop_and_widens_to_the_preset() {
+    use cat_env::Randomization;
+    let cfg = PpoConfig {
+        spread_ramp: 0.5,
+        ..small()
+    };
+    let mut t = Trainer::new(cfg, "robust", RobotModel::paper(), 2, 1, 3).unwrap();
+    let mut seen = Vec::new();
+    while t.update < t.num_updates() {
+        let (rollout, upd) = t.iterate().unwrap();
+        let used = t.envs.envs()[0].config().randomization;
+        assert_eq!(
+            used,
+            Randomization::PAPER.lerp(&Randomization::ROBUST, upd.release_spread)
+        );
+        if upd.release_spread == 0.0 {
+            // Every episode of the first rollout is MODEL.md's 2 m drop.
+            assert!(rollout
+                .episodes
+                .iter()
+                .all(|e| e.touchdown_s.is_none_or(|s| (s - rollout.episodes[0]
+                    .touchdown_s
+                    .unwrap())
+                .abs()
+                    < 0.03)));
+        }
+        seen.push(upd.release_spread);
+    }
+    // 4 updates, ramp over the first half: 0, 0.5, then the preset's.
+    assert_eq!(seen, [0.0, 0.5, 1.0, 1.0]);
+    // Without a ramp the preset's spread is used from the start.
+    let mut t = Trainer::new(small(), "robust", RobotModel::paper(), 2, 1, 3).unwrap();
+    assert_eq!(t.iterate().unwrap().1.release_spread, 1.0);
+    assert_eq!(
+        t.envs.envs()[0].config().randomization,
+        Randomization::ROBUST
+    );
+}
