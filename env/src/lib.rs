@@ -26,6 +26,7 @@ pub mod reward;
 pub mod vec_env;
 
 pub use cat_env::{
-    ActionMode, CatEnv, EnvConfig, EnvError, EpisodeOutcome, Randomization, Space, StepResult,
+    ActionMode, CatEnv, EnvConfig, EnvError, EpisodeOutcome, Randomization, ResetInfo, Space,
+    StepResult,
 };
 pub use vec_env::VecEnv;

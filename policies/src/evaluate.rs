@@ -12,7 +12,7 @@ use crate::table::ServoTable;
 use cat_env::cat_env::{ACT_DIM, OBS_DIM};
 use cat_env::landing::{Landing, LandingReport, LandingSample};
 use cat_env::vec_env::derive_seed;
-use cat_env::{ActionMode, CatEnv, EnvConfig, FlightSummary, Randomization, RobotModel};
+use cat_env::{ActionMode, CatEnv, EnvConfig, FlightSummary, Randomization, ResetInfo, RobotModel};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution as _, StandardNormal};
@@ -84,6 +84,8 @@ pub struct TracePoint {
 /// One evaluated release.
 #[derive(Debug, Clone)]
 pub struct Episode {
+    /// The release and robot it started from.
+    pub start: ResetInfo,
     /// The flight, to touch-down.
     pub summary: FlightSummary,
     pub trace: Vec<TracePoint>,
@@ -170,6 +172,7 @@ pub fn run_episode_with(
             landing_trace = l.trace().to_vec();
         }
         return Ok(Episode {
+            start: info,
             summary,
             trace,
             landing,
@@ -206,6 +209,7 @@ pub fn run_episode_with(
         });
     }
     Ok(Episode {
+        start: info,
         summary: env.flight().summary(),
         trace,
         landing: env.landing().map(|l| l.report()),
@@ -216,13 +220,14 @@ pub fn run_episode_with(
     })
 }
 
-/// `n` releases of `policy` in parallel, the i-th reset with `derive_seed(seed, i)`.
+/// `n` releases of `policy` in parallel, the i-th reset with `derive_seed(seed, i)`
+/// (without traces).
 pub fn evaluate_many(
     policy: &dyn Policy,
     cfg: &EnvConfig,
     n: usize,
     seed: u64,
-) -> anyhow::Result<Vec<FlightSummary>> {
+) -> anyhow::Result<Vec<Episode>> {
     evaluate_many_with(policy, cfg, n, seed, false)
 }
 
@@ -233,24 +238,40 @@ pub fn evaluate_many_with(
     n: usize,
     seed: u64,
     stochastic: bool,
-) -> anyhow::Result<Vec<FlightSummary>> {
+) -> anyhow::Result<Vec<Episode>> {
     (0..n)
         .into_par_iter()
-        .map(|i| {
-            run_episode_with(policy, cfg, derive_seed(seed, i as u64), false, stochastic)
-                .map(|e| e.summary)
-        })
+        .map(|i| run_episode_with(policy, cfg, derive_seed(seed, i as u64), false, stochastic))
         .collect()
 }
 
-/// One CSV row per episode.
-pub fn episodes_csv(s: &[FlightSummary]) -> String {
+/// One CSV row per episode: the release (roll away from upside down and
+/// pitch, degrees, as z-y-x Euler angles of S's attitude; spin, rad/s, world
+/// frame; masses, kg), then the outcome.
+pub fn episodes_csv(episodes: &[Episode]) -> String {
     let mut out = String::from(
-        "episode,flip_deg,tilt_front_deg,tilt_back_deg,landing_ready,success,energy_j,w1_j,w2_j,w7_j,t_end_s,first_contact\n",
+        "episode,drop_height_m,roll_deg,pitch_deg,spin_x_rad_s,spin_y_rad_s,spin_z_rad_s,torso_kg,legs_kg,\
+         flip_deg,tilt_front_deg,tilt_back_deg,landing_ready,success,energy_j,w1_j,w2_j,w7_j,t_end_s,first_contact\n",
     );
-    for (i, x) in s.iter().enumerate() {
+    for (i, e) in episodes.iter().enumerate() {
+        let (x, r, m) = (&e.summary, &e.start.release, &e.start.model);
+        let (roll, pitch, _) = r.attitude.euler_angles();
+        // Roll away from 180°, wrapped to (−180°, 180°].
+        let roll = (roll.to_degrees() + 360.0) % 360.0 - 180.0;
+        let w = r.spin_rad_s;
         out += &format!(
-            "{i},{:.6},{:.6},{:.6},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{}\n",
+            "{i},{:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:.5},{:.5},",
+            r.com_height_m,
+            roll,
+            pitch.to_degrees(),
+            w.x,
+            w.y,
+            w.z,
+            m.torso.mass_kg,
+            m.legs.mass_kg
+        );
+        out += &format!(
+            "{:.6},{:.6},{:.6},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{}\n",
             x.flip_deg,
             x.tilt_front_deg,
             x.tilt_back_deg,
@@ -310,9 +331,10 @@ pub struct EvalStats {
 }
 
 impl EvalStats {
-    pub fn of(s: &[FlightSummary]) -> EvalStats {
+    pub fn of(episodes: &[Episode]) -> EvalStats {
+        let s: Vec<&FlightSummary> = episodes.iter().map(|e| &e.summary).collect();
         let d = |f: &dyn Fn(&FlightSummary) -> f64| {
-            Distribution::of(&s.iter().map(f).collect::<Vec<_>>())
+            Distribution::of(&s.iter().map(|x| f(x)).collect::<Vec<_>>())
         };
         let n = s.len() as f64;
         EvalStats {
@@ -351,6 +373,40 @@ mod tests {
         .unwrap();
         assert_eq!(e.summary, exact);
         assert!(e.trace.len() > 100);
+    }
+
+    #[test]
+    fn the_episode_csv_gives_each_release_it_flew() {
+        use cat_env::nalgebra::{UnitQuaternion, Vector3};
+        let table = PaperSchedule::baseline().to_table().unwrap();
+        let cfg = preset_config("robust", RobotModel::paper()).unwrap();
+        let episodes = evaluate_many(&table, &cfg, 20, 5).unwrap();
+        let csv = episodes_csv(&episodes);
+        let mut lines = csv.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+        for (line, e) in lines.zip(&episodes) {
+            let v: Vec<&str> = line.split(',').collect();
+            assert_eq!(v.len(), header.len());
+            let num = |name: &str| v[col(name)].parse::<f64>().unwrap();
+            let r = &e.start.release;
+            assert!((num("drop_height_m") - r.com_height_m).abs() < 1e-4);
+            let (roll, pitch) = (num("roll_deg"), num("pitch_deg"));
+            assert!(roll.abs() <= 45.0 && pitch.abs() <= 20.0, "{roll} {pitch}");
+            // The columns rebuild the release attitude: pitch after roll from upside down.
+            let rebuilt = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), pitch.to_radians())
+                * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), (180.0 + roll).to_radians());
+            assert!(rebuilt.angle_to(&r.attitude) < 1e-5, "{line}");
+            assert!((num("spin_y_rad_s") - r.spin_rad_s.y).abs() < 1e-5);
+            assert!((num("legs_kg") - e.start.model.legs.mass_kg).abs() < 1e-5);
+            assert!((num("tilt_front_deg") - e.summary.tilt_front_deg).abs() < 1e-5);
+        }
+        // The releases differ, as the preset's spread says they should.
+        let heights: Vec<f64> = episodes
+            .iter()
+            .map(|e| e.start.release.com_height_m)
+            .collect();
+        assert!(heights.iter().any(|h| *h < 2.0) && heights.iter().any(|h| *h > 2.0));
     }
 
     #[test]

@@ -360,7 +360,7 @@ fn run(cli: Cli) -> Result<()> {
                 if let Some(p) = &histogram {
                     let worst: Vec<f64> = all
                         .iter()
-                        .map(|s| s.tilt_front_deg.max(s.tilt_back_deg))
+                        .map(|e| e.summary.tilt_front_deg.max(e.summary.tilt_back_deg))
                         .collect();
                     let title = format!("Landing tilt, worse half, {episodes} releases ({preset})");
                     cat_policies::plot::histogram(p, &title, "landing tilt (deg)", &worst, 36)?;
