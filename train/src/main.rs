@@ -14,7 +14,7 @@ use std::time::Instant;
 #[derive(Parser)]
 #[command(name = "train", version, about = "PPO for the free-falling cat robot")]
 struct Cli {
-    /// Parallel environments.
+    /// Parallel environments (16 with `--preset robust`).
     #[arg(long, default_value_t = 2)]
     envs: usize,
     /// Worker threads for the environments (default: one per core).
@@ -24,6 +24,9 @@ struct Cli {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Release preset: `paper` (MODEL.md's exact drop) or `robust` (randomised).
+    /// `robust` also changes the defaults of --envs, --total-steps,
+    /// --learning-rate, --energy-weight-end, --bound-coef, --precise-scale and
+    /// --hidden to its recipe (flags given on the command line win).
     #[arg(long, default_value = "paper")]
     preset: String,
     /// Run folder (default: `runs/<timestamp>`).
@@ -54,8 +57,45 @@ struct Cli {
     ppo: PpoConfig,
 }
 
+/// The `robust` preset's recipe: the flags whose `paper` defaults do not suit
+/// randomised releases (README, "Robust releases", has the runs behind each).
+/// Each applies only where the command line leaves the flag at its default.
+const ROBUST_RECIPE: &[(&str, &str)] = &[
+    // Rollouts of 4096 steps: the gradient must average over many releases.
+    ("envs", "16"),
+    ("total_steps", "6000000"),
+    ("learning_rate", "1e-3"),
+    // Energy at 2.5/J outweighs 20° to 30° of tilt: cheap but not upright.
+    ("energy_weight_end", "1"),
+    // Keeps the twist means inside the clip, where a change in them shows.
+    ("bound_coef", "0.01"),
+    // Some credit out to 30° of tilt, where most robust landings start.
+    ("precise_scale", "10"),
+    // 64-64 cannot hold one flip for every release.
+    ("hidden", "128"),
+];
+
+/// The command line, with the preset's recipe filling the flags it leaves at their defaults.
+fn parse_cli() -> Cli {
+    use clap::{parser::ValueSource, CommandFactory, FromArgMatches};
+    let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    let matches = Cli::command().get_matches_from(&args);
+    let preset = matches.get_one::<String>("preset").map(String::as_str);
+    if preset != Some("robust") {
+        return Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    }
+    let mut args = args;
+    for (id, value) in ROBUST_RECIPE {
+        if matches.value_source(id) == Some(ValueSource::DefaultValue) {
+            args.push(format!("--{}", id.replace('_', "-")).into());
+            args.push(value.into());
+        }
+    }
+    Cli::try_parse_from(args).unwrap_or_else(|e| e.exit())
+}
+
 fn main() {
-    if let Err(e) = run(Cli::parse()) {
+    if let Err(e) = run(parse_cli()) {
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }

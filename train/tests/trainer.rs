@@ -181,3 +181,49 @@ fn the_release_spread_curriculum_starts_at_the_exact_drop_and_widens_to_the_pres
         Randomization::ROBUST
     );
 }
+
+#[test]
+fn the_robust_preset_brings_its_recipe_and_the_command_line_still_wins() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |preset: &str, out: &str| {
+        let status = std::process::Command::new(env!("CARGO_BIN_EXE_train"))
+            .args(["--preset", preset, "--envs", "2", "--total-steps", "256"])
+            .args([
+                "--num-steps",
+                "64",
+                "--eval-episodes",
+                "2",
+                "--quiet",
+                "--threads",
+                "1",
+            ])
+            .arg("--out")
+            .arg(dir.path().join(out))
+            .stdout(std::process::Stdio::null())
+            .status()
+            .unwrap();
+        assert!(status.success());
+        LearnedPolicy::load(&dir.path().join(out)).unwrap().meta
+    };
+    let robust = run("robust", "r");
+    let h = &robust.hyperparameters;
+    assert_eq!(robust.hidden, [128, 128]);
+    assert_eq!(h["learning_rate"], 1e-3);
+    assert_eq!(h["energy_weight_end"], 1.0);
+    assert_eq!(h["bound_coef"], 0.01);
+    assert_eq!(robust.trainer_state["reward"]["precise_scale_deg"], 10.0);
+    // Given on the command line: kept.
+    assert_eq!(h["total_steps"], 256);
+    assert_eq!(robust.trainer_state["num_envs"], 2);
+    let paper = run("paper", "p");
+    assert_eq!(paper.hidden, [64, 64]);
+    assert_eq!(
+        paper.hyperparameters,
+        serde_json::to_value(PpoConfig {
+            total_steps: 256,
+            num_steps: 64,
+            ..PpoConfig::default()
+        })
+        .unwrap()
+    );
+}
