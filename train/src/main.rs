@@ -25,8 +25,9 @@ struct Cli {
     seed: u64,
     /// Release preset: `paper` (MODEL.md's exact drop) or `robust` (randomised).
     /// `robust` also changes the defaults of --envs, --total-steps,
-    /// --learning-rate, --energy-weight-end, --bound-coef, --precise-scale and
-    /// --hidden to its recipe (flags given on the command line win).
+    /// --learning-rate, --update-epochs, --energy-weight-end, --bound-coef,
+    /// --precise-scale and --hidden to its recipe (flags given on the command
+    /// line win).
     #[arg(long, default_value = "paper")]
     preset: String,
     /// Run folder (default: `runs/<timestamp>`).
@@ -63,7 +64,10 @@ struct Cli {
 const ROBUST_RECIPE: &[(&str, &str)] = &[
     // Rollouts of 4096 steps: the gradient must average over many releases.
     ("envs", "16"),
-    ("total_steps", "6000000"),
+    // With 5 epochs, 12M steps take the wall time of 6M with 10, and reach
+    // 74.2 % success against 46.6 % (10 epochs at 12M was not tried).
+    ("total_steps", "12000000"),
+    ("update_epochs", "5"),
     ("learning_rate", "1e-3"),
     // Energy at 2.5/J outweighs 20° to 30° of tilt: cheap but not upright.
     ("energy_weight_end", "1"),

@@ -211,6 +211,7 @@ fn the_robust_preset_brings_its_recipe_and_the_command_line_still_wins() {
     assert_eq!(h["learning_rate"], 1e-3);
     assert_eq!(h["energy_weight_end"], 1.0);
     assert_eq!(h["bound_coef"], 0.01);
+    assert_eq!(h["update_epochs"], 5);
     assert_eq!(robust.trainer_state["reward"]["precise_scale_deg"], 10.0);
     // Given on the command line: kept.
     assert_eq!(h["total_steps"], 256);
