@@ -55,15 +55,15 @@ fn main() -> anyhow::Result<()> {
             let seed = derive_seed(0, i as u64);
             let mut env = CatEnv::new(cfg)?;
             let (_, info) = env.reset(Some(seed))?;
-            let mut starts = vec![tuned.clone(), mirror.clone()];
+            let mut tables = vec![tuned.clone(), mirror.clone()];
             if let Some(policy) = &learned {
                 // The policy's own commands on this release, one row per control step.
                 let episode = run_episode(policy.as_ref(), &cfg, seed, true)?;
                 let (times, rates) = episode.trace.iter().map(|p| (p.t_s, p.servo_rates)).unzip();
-                starts.push(ServoTable::new(times, rates)?);
+                tables.push(ServoTable::new(times, rates)?);
             }
             let mut best: Option<cat_policies::search::Found<()>> = None;
-            for (k, start) in starts.iter().enumerate() {
+            for (k, start) in tables.iter().enumerate() {
                 let o = OptimizeConfig {
                     tilt_deg: 10.0,
                     evals,
