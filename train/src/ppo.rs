@@ -138,6 +138,59 @@ impl Default for PpoConfig {
     }
 }
 
+/// The curricula: each weight at update `update` of `updates`.
+impl PpoConfig {
+    /// A weight going linearly from `start` to `end` over the first `over`
+    /// fraction of the updates, then holding.
+    fn ramp(start: f64, end: f64, over: f64, update: u64, updates: u64) -> f64 {
+        let ramp = updates.max(1) as f64 * over.max(1e-9);
+        let frac = (update as f64 / ramp).min(1.0);
+        start + frac * (end - start)
+    }
+
+    /// The energy weight, reward per J.
+    pub fn energy_weight_at(&self, update: u64, updates: u64) -> f64 {
+        Self::ramp(
+            self.energy_weight_start,
+            self.energy_weight_end,
+            1.0,
+            update,
+            updates,
+        )
+    }
+
+    /// The landing-ready weight.
+    pub fn ready_weight_at(&self, update: u64, updates: u64) -> f64 {
+        let (start, end) = (self.ready_weight_start, self.ready_weight_end);
+        Self::ramp(start, end, self.ready_ramp, update, updates)
+    }
+
+    /// How far the release spread has widened, 0 (MODEL.md's exact drop) to 1 (the preset's).
+    pub fn spread_at(&self, update: u64, updates: u64) -> f64 {
+        if self.spread_ramp <= 0.0 {
+            1.0
+        } else {
+            Self::ramp(0.0, 1.0, self.spread_ramp, update, updates)
+        }
+    }
+
+    /// `preset` (an env config of [`env_config`]) with the curricula's reward
+    /// weights and release spread.
+    pub fn env_config_at(&self, preset: &EnvConfig, update: u64, updates: u64) -> EnvConfig {
+        let mut cfg = *preset;
+        cfg.reward.energy_per_j = self.energy_weight_at(update, updates);
+        cfg.reward.ready = self.ready_weight_at(update, updates);
+        let spread = self.spread_at(update, updates);
+        cfg.randomization = Randomization::PAPER.lerp(&preset.randomization, spread);
+        cfg
+    }
+
+    /// Updates in a run of `n_envs` environments.
+    pub fn num_updates(&self, n_envs: usize) -> u64 {
+        self.total_steps.div_ceil((n_envs * self.num_steps) as u64)
+    }
+}
+
 /// Running mean and variance (Chan et al.), as Gymnasium's normalisation wrappers keep them.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct RunningMeanStd {
@@ -471,12 +524,12 @@ impl Trainer {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let net = Net::new(&cfg, &mut rng)?;
         let adam = Adam::new(&net, cfg.adam_eps);
-        let envs_seed = rng.random();
-        let mut t = Trainer {
+        let first = cfg.env_config_at(&env_cfg, 0, cfg.num_updates(n_envs));
+        let envs = VecEnv::new(first, n_envs, threads, rng.random())?;
+        Ok(Trainer {
             env_cfg,
             preset: preset.to_string(),
-            // Replaced below, once the curriculum's first spread is known.
-            envs: VecEnv::new(env_cfg, 1, 1, 0)?,
+            envs,
             adam,
             net,
             obs_rms: RunningMeanStd::new(OBS_DIM),
@@ -487,15 +540,12 @@ impl Trainer {
             update: 0,
             seed,
             cfg,
-        };
-        t.envs = VecEnv::new(t.env_config_now(), n_envs, threads, envs_seed)?;
-        Ok(t)
+        })
     }
 
     /// Updates in the whole run.
     pub fn num_updates(&self) -> u64 {
-        let batch = (self.envs.num_envs() * self.cfg.num_steps) as u64;
-        self.cfg.total_steps.div_ceil(batch)
+        self.cfg.num_updates(self.envs.num_envs())
     }
 
     /// The current policy with its normalisation, for acting and saving.
@@ -549,42 +599,20 @@ impl Trainer {
 
     /// The energy weight of the curriculum at this update.
     pub fn energy_weight(&self) -> f64 {
-        let c = &self.cfg;
-        self.curriculum(c.energy_weight_start, c.energy_weight_end, 1.0)
-    }
-
-    /// The landing-ready weight of the curriculum at this update.
-    pub fn ready_weight(&self) -> f64 {
-        let c = &self.cfg;
-        self.curriculum(c.ready_weight_start, c.ready_weight_end, c.ready_ramp)
+        self.cfg.energy_weight_at(self.update, self.num_updates())
     }
 
     /// How far the release spread has widened at this update, 0 (MODEL.md's
     /// exact drop) to 1 (the preset's).
     pub fn spread(&self) -> f64 {
-        if self.cfg.spread_ramp <= 0.0 {
-            1.0
-        } else {
-            self.curriculum(0.0, 1.0, self.cfg.spread_ramp)
-        }
+        self.cfg.spread_at(self.update, self.num_updates())
     }
 
     /// The environment config at this update: the preset's, with the
     /// curriculum's reward weights and release spread.
     pub fn env_config_now(&self) -> EnvConfig {
-        let mut cfg = self.env_cfg;
-        cfg.reward.energy_per_j = self.energy_weight();
-        cfg.reward.ready = self.ready_weight();
-        cfg.randomization = Randomization::PAPER.lerp(&self.env_cfg.randomization, self.spread());
-        cfg
-    }
-
-    /// A weight going linearly from `start` to `end` over the first `over`
-    /// fraction of the updates, then holding.
-    fn curriculum(&self, start: f64, end: f64, over: f64) -> f64 {
-        let ramp = self.num_updates().max(1) as f64 * over.max(1e-9);
-        let frac = (self.update as f64 / ramp).min(1.0);
-        start + frac * (end - start)
+        self.cfg
+            .env_config_at(&self.env_cfg, self.update, self.num_updates())
     }
 
     /// Collect one rollout of `num_steps` steps in every environment, with GAE.
