@@ -12,10 +12,10 @@
 
 use cat_env::vec_env::derive_seed;
 use cat_env::{CatEnv, EnvConfig, Randomization};
-use cat_policies::evaluate::run_episode;
+use cat_policies::export::commands_table;
 use cat_policies::paper::PaperSchedule;
 use cat_policies::search::{optimize_table, OptimizeConfig};
-use cat_policies::{LearnedPolicy, Policy, ServoTable};
+use cat_policies::LearnedPolicy;
 use rayon::prelude::*;
 use std::path::Path;
 
@@ -30,11 +30,9 @@ fn main() -> anyhow::Result<()> {
         .map(|a| a.parse())
         .transpose()?
         .unwrap_or(20_000);
-    let learned: Option<Box<dyn Policy>> = args
+    let learned = args
         .next()
-        .map(|dir| -> anyhow::Result<Box<dyn Policy>> {
-            Ok(Box::new(LearnedPolicy::load(Path::new(&dir))?))
-        })
+        .map(|dir| LearnedPolicy::load(Path::new(&dir)))
         .transpose()?;
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(
@@ -44,10 +42,15 @@ fn main() -> anyhow::Result<()> {
     let tuned = tuned.to_table()?;
     // Its mirror image: both twists the other way round.
     let mirror = tuned.mirrored();
-    let cfg = EnvConfig {
+    let mut cfg = EnvConfig {
         randomization: Randomization::ROBUST,
         ..EnvConfig::default()
     };
+    if let Some(p) = &learned {
+        // The policy's own control rate and time limit.
+        cfg.control_hz = p.meta.control_hz;
+        cfg.max_time_s = p.meta.max_time_s;
+    }
     let starts = 2 + learned.is_some() as usize;
     let rows: Vec<anyhow::Result<Row>> = (0..n)
         .into_par_iter()
@@ -57,10 +60,8 @@ fn main() -> anyhow::Result<()> {
             let (_, info) = env.reset(Some(seed))?;
             let mut tables = vec![tuned.clone(), mirror.clone()];
             if let Some(policy) = &learned {
-                // The policy's own commands on this release, one row per control step.
-                let episode = run_episode(policy.as_ref(), &cfg, seed, true)?;
-                let (times, rates) = episode.trace.iter().map(|p| (p.t_s, p.servo_rates)).unzip();
-                tables.push(ServoTable::new(times, rates)?);
+                // The policy's own commands on this release.
+                tables.push(commands_table(policy, &cfg, seed)?.0);
             }
             let mut best: Option<cat_policies::search::Found<()>> = None;
             for (k, start) in tables.iter().enumerate() {

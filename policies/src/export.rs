@@ -11,13 +11,14 @@
 //!   continuous-rotation hobby servo.
 //! * **Closed loop** ([`network_c`]): the actor and its observation
 //!   normalisation as C arrays (float32, or int8 with one scale per layer) and
-//!   `policy_act(const float obs[24], float act[5])`, `act` the normalised
+//!   `policy_act(const float obs[CAT_NET_OBS_DIM], float act[5])`, `act` the normalised
 //!   command in [−1, 1] (servo rate = act × `cat_net_rate_limit_rad_s`).
 
-use crate::evaluate::{preset_config, run_episode};
+use crate::evaluate::{preset_config, run_episode, Policy};
 use crate::learned::{Dense, LearnedPolicy, Mlp};
 use crate::table::ServoTable;
 use cat_env::cat_env::{OBS_DIM, OBS_NAMES};
+use cat_env::EnvConfig;
 use cat_env::FlightSummary;
 use std::fmt::Write as _;
 
@@ -80,13 +81,25 @@ pub enum ExportError {
     Other(#[from] anyhow::Error),
 }
 
-/// The open-loop table of a policy: rows at the control rate to touch-down, then zeros.
-/// Returns the table (servo side, rad/s, unquantised) and the flight it came from.
+/// The open-loop table of a policy on MODEL.md's exact release: rows at the
+/// control rate to touch-down, then zeros. Returns the table (servo side,
+/// rad/s, unquantised) and the flight it came from.
 pub fn open_loop_table(policy: &LearnedPolicy) -> anyhow::Result<(ServoTable, FlightSummary)> {
     let mut cfg = preset_config("paper", policy.meta.model)?;
     cfg.control_hz = policy.meta.control_hz;
     cfg.max_time_s = policy.meta.max_time_s;
-    let ep = run_episode(policy, &cfg, 0, true)?;
+    commands_table(policy, &cfg, 0)
+}
+
+/// The servo commands `policy` gives on the release of `cfg` reset with `seed`,
+/// as a table: a row per control period to touch-down, then a row of zeros at
+/// the next period. Returns the table (servo side, rad/s) and the flight.
+pub fn commands_table(
+    policy: &dyn Policy,
+    cfg: &EnvConfig,
+    seed: u64,
+) -> anyhow::Result<(ServoTable, FlightSummary)> {
+    let ep = run_episode(policy, cfg, seed, true)?;
     let period = 1.0 / cfg.control_hz;
     // Every trace point but the last is a control step; the last is the touch-down.
     let steps = ep.trace.len() - 1;
