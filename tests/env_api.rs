@@ -294,3 +294,72 @@ fn the_release_spread_can_be_widened_between_resets() {
         assert_eq!(env.config().randomization, paper);
     }
 }
+
+#[test]
+fn the_angular_momentum_observation_is_the_release_momentum_seen_from_the_front_half() {
+    // Elements 24..27: the angular momentum about the centre of mass in the
+    // front half's axes. In flight it is conserved, so turned back into world
+    // axes it must be the release's momentum at every step, and that must be
+    // what the bodies' velocities give; the exact drop has none at all. After
+    // touch-down (rapier) it is the rapier robot's own momentum.
+    use cat_env::dynamics::FRONT;
+    use cat_env::landing::{LandingConfig, LandingServos};
+    use cat_env::nalgebra::Vector3;
+    let l_of = |obs: &[f32; OBS_DIM]| Vector3::new(obs[24], obs[25], obs[26]).cast::<f64>();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+
+    let mut exact = CatEnv::new(EnvConfig::default()).unwrap();
+    let (mut obs, _) = exact.reset(Some(0)).unwrap();
+    loop {
+        assert_eq!(l_of(&obs), Vector3::zeros(), "the exact drop has no spin");
+        let s = exact.step(&random_action(&mut rng, 1.0)).unwrap();
+        if s.terminated || s.truncated {
+            break;
+        }
+        obs = s.obs;
+    }
+
+    let landing = LandingConfig {
+        duration_s: 0.1,
+        servos: LandingServos::Follow,
+        ..LandingConfig::default()
+    };
+    let cfg = EnvConfig {
+        landing: Some(landing),
+        ..robust(ActionMode::Normalized)
+    };
+    for episode in 0..3 {
+        let mut env = CatEnv::new(cfg).unwrap();
+        let (mut obs, _) = env.reset(Some(40 + episode)).unwrap();
+        let released = env.flight().initial_angular_momentum();
+        assert!(released.norm() > 1e-3, "a spinning release: {released}");
+        let (mut in_flight, mut on_ground) = (0, 0);
+        loop {
+            let l = l_of(&obs);
+            if let Some(landing) = env.landing() {
+                let robot = landing.robot();
+                let want = robot.body_rotation(FRONT).transpose() * robot.angular_momentum();
+                assert!(
+                    (l - want).norm() < 1e-5 * (1.0 + want.norm()),
+                    "{l} against {want}"
+                );
+                on_ground += 1;
+            } else {
+                let world = env.flight().body_rotation(FRONT) * l;
+                let from_velocities = env.flight().angular_momentum_world();
+                assert!(
+                    (world - released).norm() < 1e-6,
+                    "{world} against {released}"
+                );
+                assert!((from_velocities - released).norm() < 1e-6);
+                in_flight += 1;
+            }
+            let s = env.step(&random_action(&mut rng, 1.0)).unwrap();
+            if s.terminated || s.truncated {
+                break;
+            }
+            obs = s.obs;
+        }
+        assert!(in_flight > 10 && on_ground > 0, "{in_flight} {on_ground}");
+    }
+}

@@ -14,7 +14,7 @@
 //!
 //! One step allocates nothing on the heap.
 
-use crate::dynamics::{BACK, FORE_LEGS, HIND_LEGS};
+use crate::dynamics::{BACK, FORE_LEGS, FRONT, HIND_LEGS};
 use crate::flight::{Energy, Flight, FlightConfig, FlightError, Release, DEFAULT_MAX_STEP_S};
 use crate::landing::{Landing as RapierLanding, LandingConfig, LandingError, LandingReport};
 use crate::model::RobotModel;
@@ -24,13 +24,19 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// Length of an observation.
-pub const OBS_DIM: usize = 24;
+pub const OBS_DIM: usize = 27;
 /// Observations 0..N_SENSOR_OBS come from the robot's own sensors.
 pub const N_SENSOR_OBS: usize = 19;
 /// Length of an action.
 pub const ACT_DIM: usize = 5;
 
 /// Every observation element, in order, with its unit, marked `[sensor]` or `[privileged]`.
+///
+/// The angular momentum (24..27) is what a spinning release leaves the robot
+/// to cancel: conserved in flight (so taken exactly from the release), and
+/// after touch-down the rapier robot's own. A real robot could estimate it
+/// from its gyroscope, encoders and mass model; it is privileged because the
+/// true masses vary from release to release.
 pub const OBS_NAMES: [&str; OBS_DIM] = [
     "q2 fore-leg swing, rad [sensor]",
     "q3 hind-leg swing, rad [sensor]",
@@ -56,6 +62,9 @@ pub const OBS_NAMES: [&str; OBS_DIM] = [
     "gravity direction x, back half axes [privileged]",
     "gravity direction y, back half axes [privileged]",
     "gravity direction z, back half axes [privileged]",
+    "angular momentum about the centre of mass x, front half axes, kg m²/s [privileged]",
+    "angular momentum about the centre of mass y, front half axes, kg m²/s [privileged]",
+    "angular momentum about the centre of mass z, front half axes, kg m²/s [privileged]",
 ];
 
 /// The robot's mirror symmetry (through S's x-z plane: world y, the twists
@@ -71,6 +80,7 @@ pub const MIRROR_OBS_SIGN: [f32; OBS_DIM] = [
     1.0, -1.0, 1.0, // gravity, front axes
     1.0, 1.0, 1.0, // time, height, vertical velocity
     1.0, -1.0, 1.0, // gravity, back axes
+    -1.0, 1.0, -1.0, // angular momentum (axial), front axes
 ];
 
 /// The mirror symmetry acting on an action: the twist rates reversed.
@@ -660,6 +670,8 @@ impl CatEnv {
             time_s: t,
             com_height_m: f.com_position_at(t).z,
             com_vertical_velocity_m_s: f.com_velocity_at(t).z,
+            front_angular_momentum: f.body_rotation(FRONT).transpose()
+                * f.initial_angular_momentum(),
         })
     }
 
@@ -709,12 +721,14 @@ pub struct ObservedState {
     pub time_s: f64,
     pub com_height_m: f64,
     pub com_vertical_velocity_m_s: f64,
+    /// Angular momentum about the centre of mass in the front half's axes, kg m²/s.
+    pub front_angular_momentum: Vector3<f64>,
 }
 
 /// The observation vector of [`OBS_NAMES`].
 pub fn pack_observation(s: &ObservedState) -> [f32; OBS_DIM] {
     let (q, qd, gyro) = (s.joint_angles, s.joint_rates, s.front_gyro);
-    let (g_f, g_b) = (s.front_gravity, s.back_gravity);
+    let (g_f, g_b, l_f) = (s.front_gravity, s.back_gravity, s.front_angular_momentum);
     let unit = |v: f64| v.clamp(-1.0, 1.0) as f32;
     [
         q[0] as f32,
@@ -741,6 +755,9 @@ pub fn pack_observation(s: &ObservedState) -> [f32; OBS_DIM] {
         unit(g_b.x),
         unit(g_b.y),
         unit(g_b.z),
+        l_f.x as f32,
+        l_f.y as f32,
+        l_f.z as f32,
     ]
 }
 

@@ -1152,6 +1152,7 @@ impl Landing {
             time_s: touchdown_s + r.time_s(),
             com_height_m: r.com().z,
             com_vertical_velocity_m_s: r.linear_momentum().z / m,
+            front_angular_momentum: front.transpose() * r.angular_momentum(),
         })
     }
 
