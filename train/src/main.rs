@@ -64,12 +64,15 @@ struct Cli {
 const ROBUST_RECIPE: &[(&str, &str)] = &[
     // Rollouts of 4096 steps: the gradient must average over many releases.
     ("envs", "16"),
-    // With 5 epochs, 12M steps take the wall time of 6M with 10, and reach
-    // 74.2 % success against 46.6 % (10 epochs at 12M was not tried).
+    // With 5 epochs, 12M steps take the wall time of 6M with 10, and reached
+    // 74.2 % success against 46.6 % (24 observations; 10 epochs at 12M was not tried).
     ("total_steps", "12000000"),
     ("update_epochs", "5"),
     ("learning_rate", "1e-3"),
     // Energy at 2.5/J outweighs 20° to 30° of tilt: cheap but not upright.
+    // Starting at 0.25/J lets the policy find the costlier motions that
+    // cancel a spin before energy is squeezed out (seed 1: 85.1 % against 60.0 %).
+    ("energy_weight_start", "0.25"),
     ("energy_weight_end", "1"),
     // Keeps the twist means inside the clip, where a change in them shows.
     ("bound_coef", "0.01"),

@@ -209,6 +209,7 @@ fn the_robust_preset_brings_its_recipe_and_the_command_line_still_wins() {
     let h = &robust.hyperparameters;
     assert_eq!(robust.hidden, [128, 128]);
     assert_eq!(h["learning_rate"], 1e-3);
+    assert_eq!(h["energy_weight_start"], 0.25);
     assert_eq!(h["energy_weight_end"], 1.0);
     assert_eq!(h["bound_coef"], 0.01);
     assert_eq!(h["update_epochs"], 5);
