@@ -408,6 +408,9 @@ impl CatEnv {
             1.0,
             1.0,
         ]);
+        // The angular momentum: unbounded.
+        low.extend([-inf; 3]);
+        high.extend([inf; 3]);
         Space {
             low,
             high,
