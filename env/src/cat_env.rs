@@ -387,33 +387,29 @@ impl CatEnv {
             Some(_) => ([inf; 5], [-inf, inf], [-inf, inf]),
         };
         let t_max = self.cfg.max_time_s + self.cfg.landing.map_or(0.0, |l| l.duration_s);
-        let mut low = vec![l, l, -1.0, -1.0, wl, -1.0, -1.0];
-        let mut high = vec![u, u, 1.0, 1.0, wu, 1.0, 1.0];
-        low.extend(lim.iter().map(|v| -v));
-        high.extend(lim);
-        low.extend([
-            -inf, -inf, -inf, -1.0, -1.0, -1.0, 0.0, 0.0, -inf, -1.0, -1.0, -1.0,
-        ]);
-        high.extend([
-            inf,
-            inf,
-            inf,
-            1.0,
-            1.0,
-            1.0,
-            t_max as f32 + self.dt as f32,
-            inf,
-            inf,
-            1.0,
-            1.0,
-            1.0,
-        ]);
-        // The angular momentum: unbounded.
-        low.extend([-inf; 3]);
-        high.extend([inf; 3]);
+        let t_max = t_max as f32 + self.dt as f32;
+        // Fixed-size arrays, in OBS_NAMES' order, so a bound cannot go missing.
+        #[rustfmt::skip]
+        let low: [f32; OBS_DIM] = [
+            l, l, -1.0, -1.0, wl, -1.0, -1.0, // joints
+            -lim[0], -lim[1], -lim[2], -lim[3], -lim[4], // joint rates
+            -inf, -inf, -inf, -1.0, -1.0, -1.0, // gyro, front gravity
+            0.0, 0.0, -inf, // time, height, vertical velocity
+            -1.0, -1.0, -1.0, // back gravity
+            -inf, -inf, -inf, // angular momentum
+        ];
+        #[rustfmt::skip]
+        let high: [f32; OBS_DIM] = [
+            u, u, 1.0, 1.0, wu, 1.0, 1.0,
+            lim[0], lim[1], lim[2], lim[3], lim[4],
+            inf, inf, inf, 1.0, 1.0, 1.0,
+            t_max, inf, inf,
+            1.0, 1.0, 1.0,
+            inf, inf, inf,
+        ];
         Space {
-            low,
-            high,
+            low: low.to_vec(),
+            high: high.to_vec(),
             names: OBS_NAMES.to_vec(),
         }
     }
