@@ -3,9 +3,9 @@
 
 use cat_env::flight::DEFAULT_MAX_STEP_S;
 use cat_env::landing::{Landing, LandingConfig};
+use cat_env::table::{fly_table, Ending};
 use cat_env::{Release, RobotModel};
 use cat_policies::paper::PaperSchedule;
-use cat_policies::rollout::{fly_table, Ending};
 use criterion::{criterion_group, criterion_main, Criterion};
 
 fn landing(c: &mut Criterion) {

@@ -2,8 +2,8 @@
 //! 256 steps, 10 epochs of 4 minibatches... as `PpoConfig::default()` says),
 //! collection and learning apart. Environments on 2 threads, candle on one.
 
-use cat_env::RobotModel;
-use cat_train::ppo::{PpoConfig, Trainer};
+use cat_train::config::RunConfig;
+use cat_train::ppo::Trainer;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 
 fn ppo(c: &mut Criterion) {
@@ -11,14 +11,15 @@ fn ppo(c: &mut Criterion) {
     let _ = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build_global();
-    let cfg = PpoConfig::default();
-    let steps = 2 * cfg.num_steps as u64;
-    let mut t = Trainer::new(cfg, "paper", RobotModel::paper(), 2, 2, 1).unwrap();
-    let rollout = t.collect().unwrap();
+    let run = RunConfig::paper();
+    let steps = (run.envs * run.train.ppo.num_steps) as u64;
+    let mut t = Trainer::new(&run, 2).unwrap();
+    let now = t.env_config_now();
+    let rollout = t.collect(&now).unwrap();
     let mut group = c.benchmark_group("ppo_update");
     group.sample_size(20);
     group.throughput(Throughput::Elements(steps));
-    group.bench_function("collect_2_envs", |b| b.iter(|| t.collect().unwrap()));
+    group.bench_function("collect_2_envs", |b| b.iter(|| t.collect(&now).unwrap()));
     group.bench_function("learn", |b| b.iter(|| t.learn(&rollout).unwrap()));
     group.finish();
 }

@@ -2,8 +2,9 @@
 //! paper's schedule at several RK4 steps, and the flip error of each against a
 //! 0.02 ms reference (printed once before the timings).
 
+use cat_env::table::{fly_table, Ending};
 use cat_env::{Release, RobotModel};
-use cat_policies::{fly_table, Ending, PaperSchedule};
+use cat_policies::PaperSchedule;
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 

@@ -2,7 +2,7 @@
 //! a VecEnv of 64 environments on 2 threads, random normalised actions, 50 Hz,
 //! default physics. Criterion prints the throughput in control steps (elements).
 
-use cat_env::cat_env::ACT_DIM;
+use cat_env::ACT_DIM;
 use cat_env::{ActionMode, CatEnv, EnvConfig, Randomization, VecEnv};
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use rand::{Rng, SeedableRng};

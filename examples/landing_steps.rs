@@ -7,10 +7,9 @@
 
 use cat_env::flight::DEFAULT_MAX_STEP_S;
 use cat_env::landing::{Landing, LandingConfig};
+use cat_env::table::{fly_table, Ending, ServoTable};
 use cat_env::{Release, RobotModel};
 use cat_policies::paper::PaperSchedule;
-use cat_policies::rollout::{fly_table, Ending};
-use cat_policies::table::ServoTable;
 use std::path::Path;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

@@ -4,10 +4,11 @@
 //!
 //! `cargo run --release --example rapier_flight`
 
-use cat_env::landing::RapierRobotConfig;
+use cat_env::rapier_robot::rapier_flip;
+use cat_env::table::{fly_table, Ending};
+use cat_env::RapierRobotConfig;
 use cat_env::{Release, RobotModel};
 use cat_policies::paper::PaperSchedule;
-use cat_policies::rollout::{fly_table, rapier_flip, Ending};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let model = RobotModel::paper();

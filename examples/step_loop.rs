@@ -1,6 +1,6 @@
 //! Steps one CatEnv with random normalised actions over the `robust` preset:
 //! `cargo run --release --example step_loop -- 20000` (used for profiling).
-use cat_env::cat_env::ACT_DIM;
+use cat_env::ACT_DIM;
 use cat_env::{ActionMode, CatEnv, EnvConfig, Randomization};
 use rand::{Rng, SeedableRng};
 

@@ -4,12 +4,14 @@
 //! like the policy itself.
 
 use candle_core::{Device, Tensor};
-use cat_env::cat_env::{ACT_DIM, OBS_DIM};
-use cat_env::{CatEnv, RobotModel};
-use cat_policies::evaluate::preset_config;
+use cat_env::table::{fly_table, Ending};
+use cat_env::CatEnv;
+use cat_env::{ActionMode, EnvConfig, Preset};
+use cat_env::{ACT_DIM, OBS_DIM};
 use cat_policies::export::*;
-use cat_policies::{fly_table, Ending, LearnedPolicy, Policy};
-use cat_train::ppo::{PpoConfig, Trainer};
+use cat_policies::{LearnedPolicy, Policy};
+use cat_train::config::{PpoConfig, RunConfig, TrainConfig};
+use cat_train::ppo::Trainer;
 use std::path::Path;
 use std::process::Command;
 
@@ -20,7 +22,15 @@ fn policy() -> (LearnedPolicy, Trainer) {
         num_steps: 256,
         ..PpoConfig::default()
     };
-    let mut t = Trainer::new(cfg, "paper", RobotModel::paper(), 2, 1, 5).unwrap();
+    let run = RunConfig {
+        seed: 5,
+        train: TrainConfig {
+            ppo: cfg,
+            ..TrainConfig::default()
+        },
+        ..RunConfig::paper()
+    };
+    let mut t = Trainer::new(&run, 1).unwrap();
     for _ in 0..4 {
         t.iterate().unwrap();
     }
@@ -156,7 +166,7 @@ fn table_header_compiles_replays_exactly_and_flies_like_the_policy() {
 fn c_actor_matches_candle_on_recorded_observations() {
     let (p, trainer) = policy();
     // Record a few hundred observations along episodes of the robust preset.
-    let cfg = preset_config("robust", p.meta.model).unwrap();
+    let cfg = EnvConfig::for_preset(Preset::Robust, p.meta.model, ActionMode::ServoRates);
     let mut obs = Vec::new();
     for seed in 0..12 {
         let mut env = CatEnv::new(cfg).unwrap();

@@ -2,11 +2,11 @@
 //! touch-down, and landings that run to rest.
 
 use cat_env::dynamics::BODY_NAMES;
-use cat_env::landing::{Landing, LandingConfig, LandingServos, RapierRobot, RapierRobotConfig};
 use cat_env::nalgebra::{UnitQuaternion, Vector3};
+use cat_env::table::fly_table;
 use cat_env::{Flight, FlightConfig, Release, RobotModel};
+use cat_env::{Landing, LandingConfig, LandingServos, RapierRobot, RapierRobotConfig};
 use cat_policies::paper::PaperSchedule;
-use cat_policies::rollout::fly_table;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -66,12 +66,12 @@ fn rapier_kinematics_and_velocities_equal_the_exact_model() {
 }
 
 /// The paper's schedule flown to touch-down by the exact solver.
-fn touched_down(table: &cat_policies::table::ServoTable) -> Flight {
+fn touched_down(table: &cat_env::table::ServoTable) -> Flight {
     let (_, flight) = fly_table(
         &RobotModel::paper(),
         &Release::paper(),
         table,
-        cat_policies::rollout::Ending::DROP,
+        cat_env::table::Ending::DROP,
         cat_env::flight::DEFAULT_MAX_STEP_S,
     )
     .unwrap();
@@ -79,14 +79,22 @@ fn touched_down(table: &cat_policies::table::ServoTable) -> Flight {
     flight
 }
 
-fn tuned_schedule() -> cat_policies::table::ServoTable {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let json: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(root.join("results/tune_paper_5deg.json")).unwrap(),
-    )
-    .unwrap();
-    let s: PaperSchedule = serde_json::from_value(json["parameters"].clone()).unwrap();
-    s.to_table().unwrap()
+fn tuned_schedule() -> cat_env::table::ServoTable {
+    // A schedule of the paper's family that tumbles on landing: the one
+    // `policies tune-paper --tilt 5` found (its parameters, written here so
+    // that the test does not read a committed result).
+    PaperSchedule {
+        swing_angle_rad: std::f64::consts::FRAC_PI_2,
+        leg_rate_rad_s: 9.432930246695555,
+        twist_rate_rad_s: 14.399583491496617,
+        turn_time_s: 0.5507231120799213,
+        unbend_start_s: 0.5507236860338145,
+        unbend_rate_rad_s: 15.0,
+        unbend_duration_s: 0.06981317007977318,
+        leg_gear_ratio: 0.607,
+    }
+    .to_table()
+    .unwrap()
 }
 
 #[test]
@@ -160,7 +168,7 @@ fn rapier_flies_the_paper_schedule_to_the_exact_flip_within_0_2_degrees() {
     let release = Release::paper();
     let table = PaperSchedule::baseline().to_table().unwrap();
     let t_end = 0.65;
-    let ending = cat_policies::rollout::Ending::FreeFall { time_s: t_end };
+    let ending = cat_env::table::Ending::FreeFall { time_s: t_end };
     let (exact, _) = fly_table(&model, &release, &table, ending, 1e-4).unwrap();
     let flip_at = |dt: f64, iterations: usize| {
         let cfg = RapierRobotConfig {
@@ -168,7 +176,7 @@ fn rapier_flies_the_paper_schedule_to_the_exact_flip_within_0_2_degrees() {
             solver_iterations: iterations,
             ..RapierRobotConfig::default()
         };
-        cat_policies::rollout::rapier_flip(&model, &release, &table, t_end, cfg, |_| {}).unwrap()
+        cat_env::rapier_robot::rapier_flip(&model, &release, &table, t_end, cfg, |_| {}).unwrap()
     };
     let fine = flip_at(1e-4, 4);
     assert!(
@@ -229,10 +237,7 @@ fn servo_work_after_touch_down_balances_kinetic_energy_in_free_fall() {
     );
 }
 
-fn land(
-    table: &cat_policies::table::ServoTable,
-    cfg: LandingConfig,
-) -> cat_env::landing::LandingReport {
+fn land(table: &cat_env::table::ServoTable, cfg: LandingConfig) -> cat_env::landing::LandingReport {
     let flight = touched_down(table);
     let mut landing = Landing::start(&flight, cfg).unwrap();
     landing.finish().unwrap()

@@ -6,115 +6,29 @@
 //!   side ([`ActionMode::ServoRates`]) or scaled to [−1, 1] of each servo's rate
 //!   limit ([`ActionMode::Normalized`]). Out-of-bounds actions are clipped and
 //!   reported in `info`; NaN or infinity is an error and leaves the state as it was.
-//! * Episode: MODEL.md's 2 m drop; terminated at touch-down, truncated at
+//! * Episode: the model's 2 m drop (`docs/model.md`); terminated at touch-down, truncated at
 //!   `max_time_s` if the robot never lands.
-//! * Observation: see [`OBS_NAMES`]; indices below [`N_SENSOR_OBS`] are what the
-//!   robot's own sensors give (encoders, gyroscope, attitude estimate, clock),
-//!   the rest are privileged (known in simulation only).
+//! * Observation: see [`crate::spaces::OBS_NAMES`]; indices below
+//!   [`crate::spaces::N_SENSOR_OBS`] are what the robot's own sensors give
+//!   (encoders, gyroscope, attitude estimate, clock), the rest are privileged
+//!   (known in simulation only).
+//! * Release: drawn by [`crate::release::Randomization`] at each reset.
 //!
 //! One step allocates nothing on the heap.
 
 use crate::dynamics::{BACK, FORE_LEGS, FRONT, HIND_LEGS};
 use crate::flight::{Energy, Flight, FlightConfig, FlightError, Release, DEFAULT_MAX_STEP_S};
-use crate::landing::{Landing as RapierLanding, LandingConfig, LandingError, LandingReport};
+use crate::landing::{Landing, LandingConfig, LandingError, LandingReport};
 use crate::model::RobotModel;
-use crate::reward::{Landing, RewardConfig};
-use nalgebra::{UnitQuaternion, Vector3};
-use rand::{Rng, SeedableRng};
+use crate::release::{Preset, Randomization};
+use crate::reward::{RewardConfig, TouchDownPose};
+use crate::spaces::{
+    observation_space, pack_observation, ObservedState, Space, ACT_DIM, ACT_NAMES, OBS_DIM,
+};
+use crate::table::{drive_table, ServoTable};
+use nalgebra::Vector3;
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-
-/// Length of an observation.
-pub const OBS_DIM: usize = 27;
-/// Observations 0..N_SENSOR_OBS come from the robot's own sensors.
-pub const N_SENSOR_OBS: usize = 19;
-/// Length of an action.
-pub const ACT_DIM: usize = 5;
-
-/// Every observation element, in order, with its unit, marked `[sensor]` or `[privileged]`.
-///
-/// The angular momentum (24..27) is what a spinning release leaves the robot
-/// to cancel: conserved in flight (so taken exactly from the release), and
-/// after touch-down the rapier robot's own. A real robot could estimate it
-/// from its gyroscope, encoders and mass model; it is privileged because the
-/// true masses vary from release to release.
-pub const OBS_NAMES: [&str; OBS_DIM] = [
-    "q2 fore-leg swing, rad [sensor]",
-    "q3 hind-leg swing, rad [sensor]",
-    "sin q5 front twist [sensor]",
-    "cos q5 front twist [sensor]",
-    "q7 waist bend, rad [sensor]",
-    "sin q9 back twist [sensor]",
-    "cos q9 back twist [sensor]",
-    "q2 rate, rad/s [sensor]",
-    "q3 rate, rad/s [sensor]",
-    "q5 rate, rad/s [sensor]",
-    "q7 rate, rad/s [sensor]",
-    "q9 rate, rad/s [sensor]",
-    "gyro x, front half axes, rad/s [sensor]",
-    "gyro y, front half axes, rad/s [sensor]",
-    "gyro z, front half axes, rad/s [sensor]",
-    "gravity direction x, front half axes [sensor]",
-    "gravity direction y, front half axes [sensor]",
-    "gravity direction z, front half axes [sensor]",
-    "time since release, s [sensor]",
-    "centre of mass height above ground, m [privileged]",
-    "centre of mass vertical velocity, m/s [privileged]",
-    "gravity direction x, back half axes [privileged]",
-    "gravity direction y, back half axes [privileged]",
-    "gravity direction z, back half axes [privileged]",
-    "angular momentum about the centre of mass x, front half axes, kg m²/s [privileged]",
-    "angular momentum about the centre of mass y, front half axes, kg m²/s [privileged]",
-    "angular momentum about the centre of mass z, front half axes, kg m²/s [privileged]",
-];
-
-/// The robot's mirror symmetry (through S's x-z plane: world y, the twists
-/// q5 and q9 and their rates reversed) acting on an observation: element i of
-/// the mirrored state's observation is `MIRROR_OBS_SIGN[i]` times element i of
-/// this one's. Polar vectors in a half's axes (gravity) flip their y, axial
-/// ones (the gyro) their x and z. Tested as an exact symmetry of the dynamics
-/// (`tests/env_api.rs`). Trainers use it to augment their data.
-pub const MIRROR_OBS_SIGN: [f32; OBS_DIM] = [
-    1.0, 1.0, -1.0, 1.0, 1.0, -1.0, 1.0, // q2, q3, sin q5, cos q5, q7, sin q9, cos q9
-    1.0, 1.0, -1.0, 1.0, -1.0, // joint rates
-    -1.0, 1.0, -1.0, // gyro
-    1.0, -1.0, 1.0, // gravity, front axes
-    1.0, 1.0, 1.0, // time, height, vertical velocity
-    1.0, -1.0, 1.0, // gravity, back axes
-    -1.0, 1.0, -1.0, // angular momentum (axial), front axes
-];
-
-/// The mirror symmetry acting on an action: the twist rates reversed.
-pub const MIRROR_ACT_SIGN: [f32; ACT_DIM] = [1.0, 1.0, -1.0, 1.0, -1.0];
-
-/// Names of the action elements.
-pub const ACT_NAMES: [&str; ACT_DIM] = [
-    "servo 2 rate (fore legs), rad/s",
-    "servo 3 rate (hind legs), rad/s",
-    "servo 5 rate (front twist), rad/s",
-    "servo 7 rate (waist bend), rad/s",
-    "servo 9 rate (back twist), rad/s",
-];
-
-/// A box space: bounds per element (infinite where unbounded), and names.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Space {
-    pub low: Vec<f32>,
-    pub high: Vec<f32>,
-    pub names: Vec<&'static str>,
-}
-
-impl Space {
-    pub fn shape(&self) -> [usize; 1] {
-        [self.low.len()]
-    }
-    /// Whether `x` lies in the box.
-    pub fn contains(&self, x: &[f32]) -> bool {
-        x.len() == self.low.len()
-            && x.iter()
-                .zip(self.low.iter().zip(&self.high))
-                .all(|(v, (l, h))| *v >= *l && *v <= *h)
-    }
-}
 
 /// How actions are read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -123,90 +37,6 @@ pub enum ActionMode {
     ServoRates,
     /// [−1, 1], scaled to each servo's rate limit (for trainers).
     Normalized,
-}
-
-/// Release randomisation: each spread is uniform; zero means exact.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Randomization {
-    /// Roll about world x away from upside down (180°), ± degrees.
-    pub roll_deg: f64,
-    /// Pitch about world y, ± degrees.
-    pub pitch_deg: f64,
-    /// Initial spin magnitude up to this, about a uniformly random axis, rad/s.
-    pub spin_rad_s: f64,
-    /// Centre-of-mass drop height range, m.
-    pub drop_height_m: [f64; 2],
-    /// Relative spread of every mass, ± fraction.
-    pub mass_spread: f64,
-    /// Relative spread of every servo rate limit, ± fraction.
-    pub servo_limit_spread: f64,
-}
-
-impl Randomization {
-    /// MODEL.md's exact release.
-    pub const PAPER: Randomization = Randomization {
-        roll_deg: 0.0,
-        pitch_deg: 0.0,
-        spin_rad_s: 0.0,
-        drop_height_m: [2.0, 2.0],
-        mass_spread: 0.0,
-        servo_limit_spread: 0.0,
-    };
-    /// Roll 180 ± 45°, pitch ± 20°, spin up to 1 rad/s, drop 1.2 to 3 m, masses ± 10 %.
-    pub const ROBUST: Randomization = Randomization {
-        roll_deg: 45.0,
-        pitch_deg: 20.0,
-        spin_rad_s: 1.0,
-        drop_height_m: [1.2, 3.0],
-        mass_spread: 0.1,
-        servo_limit_spread: 0.0,
-    };
-
-    /// The spread a fraction `s` of the way from `self` to `other`: every
-    /// spread and both drop-height bounds linearly (for curricula that widen
-    /// the releases from [`Randomization::PAPER`] to a preset). `s` is clamped
-    /// to [0, 1].
-    pub fn lerp(&self, other: &Randomization, s: f64) -> Randomization {
-        let s = s.clamp(0.0, 1.0);
-        let l = |a: f64, b: f64| a + s * (b - a);
-        Randomization {
-            roll_deg: l(self.roll_deg, other.roll_deg),
-            pitch_deg: l(self.pitch_deg, other.pitch_deg),
-            spin_rad_s: l(self.spin_rad_s, other.spin_rad_s),
-            drop_height_m: [
-                l(self.drop_height_m[0], other.drop_height_m[0]),
-                l(self.drop_height_m[1], other.drop_height_m[1]),
-            ],
-            mass_spread: l(self.mass_spread, other.mass_spread),
-            servo_limit_spread: l(self.servo_limit_spread, other.servo_limit_spread),
-        }
-    }
-
-    /// Why this spread cannot be sampled, if it cannot.
-    fn check(&self) -> Result<(), EnvError> {
-        let [h0, h1] = self.drop_height_m;
-        if h0 <= h1
-            && h0 > 0.0
-            && (0.0..1.0).contains(&self.mass_spread)
-            && (0.0..1.0).contains(&self.servo_limit_spread)
-            && self.spin_rad_s >= 0.0
-            && self.roll_deg >= 0.0
-            && self.pitch_deg >= 0.0
-        {
-            Ok(())
-        } else {
-            Err(EnvError::Config(format!("bad randomisation {self:?}")))
-        }
-    }
-
-    /// A preset by name: `paper` or `robust`.
-    pub fn preset(name: &str) -> Option<Randomization> {
-        match name {
-            "paper" => Some(Self::PAPER),
-            "robust" => Some(Self::ROBUST),
-            _ => None,
-        }
-    }
 }
 
 /// Everything that defines an environment.
@@ -242,6 +72,29 @@ impl Default for EnvConfig {
             landing: None,
         }
     }
+}
+
+impl EnvConfig {
+    /// The config of a release preset, for robot `model`, reading actions as
+    /// `action_mode`; every other field at its default.
+    pub fn for_preset(preset: Preset, model: RobotModel, action_mode: ActionMode) -> Self {
+        EnvConfig {
+            model,
+            randomization: preset.randomization(),
+            action_mode,
+            ..EnvConfig::default()
+        }
+    }
+}
+
+/// One point of an episode's trace, for plots and exports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TracePoint {
+    pub t_s: f64,
+    /// q2, q3, q5, q7, q9, rad.
+    pub joints_rad: [f64; 5],
+    /// Servo commands in force from `t_s`, rad/s at the servo side.
+    pub servo_rates: [f64; 5],
 }
 
 /// Why the environment refused something.
@@ -328,7 +181,7 @@ pub struct CatEnv {
     done: bool,
     servo_limits: [f64; ACT_DIM],
     /// The rapier landing, from touch-down on (with `cfg.landing`).
-    landing: Option<RapierLanding>,
+    landing: Option<Landing>,
 }
 
 impl CatEnv {
@@ -370,48 +223,15 @@ impl CatEnv {
         &self.cfg
     }
 
-    /// The observation space.
+    /// The observation space: bounds in [`OBS_NAMES`]' order.
     pub fn observation_space(&self) -> Space {
-        let inf = f32::INFINITY;
-        let lim = self
-            .cfg
-            .model
-            .joint_rate_limits()
-            .map(|v| v as f32 * (1.0 + self.cfg.randomization.servo_limit_spread as f32));
-        let [l, u] = self.cfg.model.limits.leg_swing_rad.map(|v| v as f32);
-        let [wl, wu] = self.cfg.model.limits.waist_bend_rad.map(|v| v as f32);
-        // An impact can force joints past their servo's rate and (rapier's soft)
-        // joint limits: with a landing phase those bounds are open.
-        let (lim, [l, u], [wl, wu]) = match self.cfg.landing {
-            None => (lim, [l, u], [wl, wu]),
-            Some(_) => ([inf; 5], [-inf, inf], [-inf, inf]),
-        };
         let t_max = self.cfg.max_time_s + self.cfg.landing.map_or(0.0, |l| l.duration_s);
-        let t_max = t_max as f32 + self.dt as f32;
-        // Fixed-size arrays, in OBS_NAMES' order, so a bound cannot go missing.
-        #[rustfmt::skip]
-        let low: [f32; OBS_DIM] = [
-            l, l, -1.0, -1.0, wl, -1.0, -1.0, // joints
-            -lim[0], -lim[1], -lim[2], -lim[3], -lim[4], // joint rates
-            -inf, -inf, -inf, -1.0, -1.0, -1.0, // gyro, front gravity
-            0.0, 0.0, -inf, // time, height, vertical velocity
-            -1.0, -1.0, -1.0, // back gravity
-            -inf, -inf, -inf, // angular momentum
-        ];
-        #[rustfmt::skip]
-        let high: [f32; OBS_DIM] = [
-            u, u, 1.0, 1.0, wu, 1.0, 1.0,
-            lim[0], lim[1], lim[2], lim[3], lim[4],
-            inf, inf, inf, 1.0, 1.0, 1.0,
-            t_max, inf, inf,
-            1.0, 1.0, 1.0,
-            inf, inf, inf,
-        ];
-        Space {
-            low: low.to_vec(),
-            high: high.to_vec(),
-            names: OBS_NAMES.to_vec(),
-        }
+        observation_space(
+            &self.cfg.model,
+            self.cfg.randomization.servo_limit_spread,
+            self.cfg.landing.is_some(),
+            t_max as f32 + self.dt as f32,
+        )
     }
 
     /// The action space.
@@ -448,7 +268,10 @@ impl CatEnv {
         if let Some(s) = seed {
             self.rng = ChaCha8Rng::seed_from_u64(s);
         }
-        let (model, release) = self.sample_release();
+        let (model, release) = self
+            .cfg
+            .randomization
+            .sample(&self.cfg.model, &mut self.rng);
         self.start(model, release)?;
         Ok((self.observe(), ResetInfo { release, model }))
     }
@@ -477,51 +300,68 @@ impl CatEnv {
         Ok(())
     }
 
-    fn sample_release(&mut self) -> (RobotModel, Release) {
-        let r = self.cfg.randomization;
-        let mut model = self.cfg.model;
-        let rng = &mut self.rng;
-        let spread = |v: &mut f64, s: f64, rng: &mut ChaCha8Rng| {
-            if s > 0.0 {
-                *v *= 1.0 + rng.random_range(-s..=s);
-            }
-        };
-        spread(&mut model.torso.mass_kg, r.mass_spread, rng);
-        spread(&mut model.legs.mass_kg, r.mass_spread, rng);
-        for v in model.servos.rate_limit_rad_s.iter_mut() {
-            spread(v, r.servo_limit_spread, rng);
+    /// Fly the episode that [`CatEnv::reset`] started with an open-loop
+    /// `table`, exactly: the flight gets a step boundary at every row, since a
+    /// table's switches fall between control steps (`docs/model.md`). It ends
+    /// at touch-down or at `max_time_s`; with the rapier landing on, the table
+    /// goes on giving its commands at the control rate until the landing ends.
+    /// The reward is the one stepping would give, summed. With `trace`, the
+    /// joints and commands are recorded every `TRACE_STEP_S` (those sample
+    /// times become step boundaries too: the figures move within the solver's
+    /// step error, about 1e-6°).
+    pub fn run_table(
+        &mut self,
+        table: &ServoTable,
+        mut trace: Option<&mut Vec<TracePoint>>,
+    ) -> Result<EpisodeOutcome, EnvError> {
+        if self.done {
+            return Err(EnvError::EpisodeOver);
         }
-        let uniform = |a: f64, rng: &mut ChaCha8Rng| {
-            if a > 0.0 {
-                rng.random_range(-a..=a)
-            } else {
-                0.0
+        let t_max = self.cfg.max_time_s;
+        let record = |f: &Flight, trace: &mut Option<&mut Vec<TracePoint>>| {
+            if let Some(tr) = trace.as_deref_mut() {
+                tr.push(TracePoint {
+                    t_s: f.time_s(),
+                    joints_rad: f.joint_angles(),
+                    servo_rates: table.command_at(f.time_s()),
+                });
             }
         };
-        let roll = std::f64::consts::PI + uniform(r.roll_deg, rng).to_radians();
-        let pitch = uniform(r.pitch_deg, rng).to_radians();
-        let mut release = Release::paper();
-        release.attitude = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), pitch)
-            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), roll);
-        if r.spin_rad_s > 0.0 {
-            // Uniform direction (normalised Gaussian), uniform magnitude.
-            let d = loop {
-                let v = Vector3::from_fn(|_, _| rng.random_range(-1.0..=1.0));
-                let n = v.norm();
-                if n > 1e-3 && n <= 1.0 {
-                    break v / n;
+        match trace.is_some() {
+            false => drive_table(&mut self.flight, table, t_max)?,
+            true => {
+                let mut t = 0.0;
+                while self.flight.touchdown().is_none() && t < t_max {
+                    record(&self.flight, &mut trace);
+                    t += Self::TRACE_STEP_S;
+                    drive_table(&mut self.flight, table, t.min(t_max))?;
                 }
-            };
-            release.spin_rad_s = d * rng.random_range(0.0..=r.spin_rad_s);
+                record(&self.flight, &mut trace);
+            }
         }
-        let [h0, h1] = r.drop_height_m;
-        release.com_height_m = if h1 > h0 {
-            rng.random_range(h0..=h1)
-        } else {
-            h0
-        };
-        (model, release)
+        let e = self.flight.energy().total_j();
+        let mut reward = self.cfg.reward.energy_cost(e - self.energy_so_far);
+        self.energy_so_far = e;
+        self.steps = (self.flight.time_s() / self.dt).ceil() as u32;
+        if let Some(td) = self.flight.touchdown() {
+            reward += self.cfg.reward.terminal(&self.touchdown_pose());
+            if let Some(cfg) = self.cfg.landing {
+                self.landing = Some(Landing::start(&self.flight, cfg)?);
+                while !self.landing.as_ref().is_some_and(Landing::is_over) {
+                    let t = td.time_s + self.landing.as_ref().map_or(0.0, |l| l.robot().time_s());
+                    let (r, _) = self.step_landing(&table.command_at(t))?;
+                    reward += r;
+                    self.steps += 1;
+                }
+            }
+        }
+        self.episode_return += reward;
+        self.done = true;
+        Ok(self.outcome())
     }
+
+    /// The trace's sampling period in [`CatEnv::run_table`], s.
+    pub const TRACE_STEP_S: f64 = 0.005;
 
     /// Take one control step.
     pub fn step(&mut self, action: &[f32; ACT_DIM]) -> Result<StepResult, EnvError> {
@@ -584,12 +424,12 @@ impl CatEnv {
         self.energy_so_far = e;
         let truncated = !touched && self.flight.time_s() >= self.cfg.max_time_s - 1e-12;
         if touched {
-            reward += self.cfg.reward.terminal(&self.touchdown_landing());
+            reward += self.cfg.reward.terminal(&self.touchdown_pose());
         }
         // With the rapier landing, touch-down hands over instead of ending.
         let mut terminated = touched;
         if let (true, Some(cfg)) = (touched, self.cfg.landing) {
-            let mut landing = RapierLanding::start(&self.flight, cfg)?;
+            let mut landing = Landing::start(&self.flight, cfg)?;
             landing.set_servo_rates(rates);
             terminated = landing.is_over();
             if terminated {
@@ -624,10 +464,10 @@ impl CatEnv {
         }
     }
 
-    fn touchdown_landing(&self) -> Landing {
+    fn touchdown_pose(&self) -> TouchDownPose {
         let [tf, tb] = self.flight.tilts_deg();
         let first = self.flight.touchdown().map(|t| t.body);
-        Landing {
+        TouchDownPose {
             tilt_front_deg: tf,
             tilt_back_deg: tb,
             joints_rad: self.flight.joint_angles(),
@@ -645,14 +485,14 @@ impl CatEnv {
             touchdown_s: s.touchdown.map(|t| t.time_s),
             first_contact: s.touchdown.map(|t| t.body),
             landing_ready: s.landing_ready,
-            success: s.touchdown.is_some() && self.cfg.reward.is_success(&self.touchdown_landing()),
+            success: s.touchdown.is_some() && self.cfg.reward.is_success(&self.touchdown_pose()),
             episode_return: self.episode_return,
             length: self.steps,
             landing: self.landing.as_ref().map(|l| l.report()),
         }
     }
 
-    /// The current observation (see [`OBS_NAMES`]): of the flight, or of the
+    /// The current observation (see [`crate::spaces::OBS_NAMES`]): of the flight, or of the
     /// rapier robot during the landing.
     pub fn observe(&self) -> [f32; OBS_DIM] {
         if let Some(l) = &self.landing {
@@ -693,7 +533,7 @@ impl CatEnv {
     }
 
     /// The rapier landing of this episode, from touch-down on (with `landing` set).
-    pub fn landing(&self) -> Option<&RapierLanding> {
+    pub fn landing(&self) -> Option<&Landing> {
         self.landing.as_ref()
     }
 
@@ -701,63 +541,6 @@ impl CatEnv {
     pub fn is_done(&self) -> bool {
         self.done
     }
-}
-
-/// What an observation is made of, whichever simulator holds the state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ObservedState {
-    /// q2, q3, q5, q7, q9, rad.
-    pub joint_angles: [f64; 5],
-    /// Their rates, rad/s.
-    pub joint_rates: [f64; 5],
-    /// The front half's angular velocity in its own axes, rad/s.
-    pub front_gyro: Vector3<f64>,
-    /// Unit gravity direction in the front half's axes.
-    pub front_gravity: Vector3<f64>,
-    /// Unit gravity direction in the back half's axes.
-    pub back_gravity: Vector3<f64>,
-    /// Time since release, s.
-    pub time_s: f64,
-    pub com_height_m: f64,
-    pub com_vertical_velocity_m_s: f64,
-    /// Angular momentum about the centre of mass in the front half's axes, kg m²/s.
-    pub front_angular_momentum: Vector3<f64>,
-}
-
-/// The observation vector of [`OBS_NAMES`].
-pub fn pack_observation(s: &ObservedState) -> [f32; OBS_DIM] {
-    let (q, qd, gyro) = (s.joint_angles, s.joint_rates, s.front_gyro);
-    let (g_f, g_b, l_f) = (s.front_gravity, s.back_gravity, s.front_angular_momentum);
-    let unit = |v: f64| v.clamp(-1.0, 1.0) as f32;
-    [
-        q[0] as f32,
-        q[1] as f32,
-        unit(q[2].sin()),
-        unit(q[2].cos()),
-        q[3] as f32,
-        unit(q[4].sin()),
-        unit(q[4].cos()),
-        qd[0] as f32,
-        qd[1] as f32,
-        qd[2] as f32,
-        qd[3] as f32,
-        qd[4] as f32,
-        gyro.x as f32,
-        gyro.y as f32,
-        gyro.z as f32,
-        unit(g_f.x),
-        unit(g_f.y),
-        unit(g_f.z),
-        s.time_s as f32,
-        s.com_height_m as f32,
-        s.com_vertical_velocity_m_s as f32,
-        unit(g_b.x),
-        unit(g_b.y),
-        unit(g_b.z),
-        l_f.x as f32,
-        l_f.y as f32,
-        l_f.z as f32,
-    ]
 }
 
 fn flight_config(cfg: &EnvConfig) -> FlightConfig {

@@ -405,6 +405,40 @@ impl ShapeFrame {
     }
 }
 
+/// The front half's exact moments of inertia, kg m², at swing β (both legs) and
+/// a 60° bend: I_s about its own axis through O, and I about the line through
+/// both halves' centres of mass (legs included). The paper's eqs. (14) and (15).
+pub fn half_inertias(model: &RobotModel, beta_rad: f64) -> (f64, f64) {
+    let mp = MassProperties::new(model);
+    let f = ShapeFrame::new(
+        &mp,
+        &ShapeMotion {
+            q: [beta_rad, beta_rad, 0.0, 60f64.to_radians(), 0.0],
+            ..Default::default()
+        },
+    );
+    let about = |point: Vector3<f64>, axis: Vector3<f64>| -> f64 {
+        [FRONT, FORE_LEGS]
+            .iter()
+            .map(|&i| {
+                let b = &f.bodies[i];
+                let r = b.com - point;
+                let perp = r - axis * axis.dot(&r);
+                axis.dot(&(b.inertia * axis)) + mp.mass[i] * perp.norm_squared()
+            })
+            .sum()
+    };
+    let g = |a: usize, b: usize| {
+        (mp.mass[a] * f.bodies[a].com + mp.mass[b] * f.bodies[b].com) / (mp.mass[a] + mp.mass[b])
+    };
+    let (g1, g2) = (g(FRONT, FORE_LEGS), g(BACK, HIND_LEGS));
+    let e_f = f.bodies[FRONT].rot.column(0).into_owned();
+    (
+        about(Vector3::zeros(), e_f),
+        about(g1, (g1 - g2).normalize()),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

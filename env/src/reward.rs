@@ -3,8 +3,9 @@
 //! Per control step: `−energy_per_j × ΔE`, the servo work done in the step.
 //! At touch-down (terminal), with the tilts of both halves and the shape:
 //! `upright × ½(cos tilt_F + cos tilt_B)` (+upright on the feet, −upright on
-//! the back), `precise × exp(−max(tilt_F, tilt_B)/scale)` for the last
-//! degrees, `ready × readiness` (1 when legs and waist are within 10° of
+//! the back), `precise × ½(sharp(tilt_F) + sharp(tilt_B))` with
+//! `sharp(t) = exp(−max(t − tolerance, 0)/scale)` for the last degrees (the
+//! mean of the halves: each half earns its own share), `ready × readiness` (1 when legs and waist are within 10° of
 //! landing shape, falling linearly to 0 at 180° beyond), `feet_first` when a leg touches first,
 //! and `success` when MODEL.md's success holds. A truncated episode (no
 //! landing before the time limit) gets no terminal term.
@@ -19,8 +20,9 @@ pub struct RewardConfig {
     pub energy_per_j: f64,
     /// Scale of the cosine attitude term. 10: dominates energy, so upright always beats cheap.
     pub upright: f64,
-    /// Scale of the sharp attitude term, on the worse half. 5: rewards the last degrees
-    /// that the cosine barely sees, and cannot be earned by one half alone.
+    /// Scale of the sharp attitude term, the mean of both halves' shares. 5:
+    /// rewards the last degrees that the cosine barely sees; one half alone
+    /// earns at most half of it.
     pub precise: f64,
     /// Tilt scale of the sharp term, degrees. 2°: most of it is earned inside 5°.
     pub precise_scale_deg: f64,
@@ -38,7 +40,7 @@ pub struct RewardConfig {
     pub success: f64,
     /// Tilt bound of the success bonus, degrees. 10°: MODEL.md's default.
     pub success_tilt_deg: f64,
-    /// With the rapier landing on ([`crate::cat_env::EnvConfig::landing`]): resting on
+    /// With the rapier landing on ([`crate::EnvConfig::landing`]): resting on
     /// the feet at its end. 20: as much as a successful touch-down, since it is
     /// what the touch-down is for. (Servo work after touch-down costs `energy_per_j`.)
     #[serde(default = "default_on_feet")]
@@ -66,9 +68,9 @@ impl Default for RewardConfig {
     }
 }
 
-/// What the terminal reward looks at.
+/// What the terminal reward looks at: the state at touch-down.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Landing {
+pub struct TouchDownPose {
     pub tilt_front_deg: f64,
     pub tilt_back_deg: f64,
     /// q2, q3, q5, q7, q9 at touch-down, rad.
@@ -94,14 +96,14 @@ impl RewardConfig {
     }
 
     /// Whether a landing is MODEL.md's success at `success_tilt_deg`.
-    pub fn is_success(&self, l: &Landing) -> bool {
+    pub fn is_success(&self, l: &TouchDownPose) -> bool {
         l.tilt_front_deg <= self.success_tilt_deg
             && l.tilt_back_deg <= self.success_tilt_deg
             && crate::metrics::landing_ready(&l.joints_rad)
     }
 
     /// The terminal reward at touch-down.
-    pub fn terminal(&self, l: &Landing) -> f64 {
+    pub fn terminal(&self, l: &TouchDownPose) -> f64 {
         let (tf, tb) = (l.tilt_front_deg, l.tilt_back_deg);
         let cos = 0.5 * (tf.to_radians().cos() + tb.to_radians().cos());
         let sharp_of =
@@ -126,7 +128,7 @@ mod tests {
     #[test]
     fn upright_and_cheap_beats_upright_and_costly_beats_on_its_side_or_back() {
         let r = RewardConfig::default();
-        let landing = |tilt: f64, ready: bool| Landing {
+        let landing = |tilt: f64, ready: bool| TouchDownPose {
             tilt_front_deg: tilt,
             tilt_back_deg: tilt,
             joints_rad: if ready {
@@ -136,7 +138,7 @@ mod tests {
             },
             feet_first: tilt < 45.0,
         };
-        let total = |l: &Landing, e: f64| r.terminal(l) + r.energy_cost(e);
+        let total = |l: &TouchDownPose, e: f64| r.terminal(l) + r.energy_cost(e);
         let cheap = total(&landing(1.0, true), 2.0);
         let costly = total(&landing(1.0, true), 6.0);
         let side_free = total(&landing(90.0, true), 0.0);
@@ -147,12 +149,37 @@ mod tests {
         // Precise beats merely upright.
         assert!(total(&landing(0.5, true), 3.0) > total(&landing(8.0, true), 3.0));
         // A costly success beats a cheap landing with one half tipped over.
-        let tipped = Landing {
+        let tipped = TouchDownPose {
             tilt_front_deg: 0.1,
             tilt_back_deg: 45.0,
             joints_rad: [0.0; 5],
             feet_first: true,
         };
         assert!(total(&landing(1.0, true), 6.0) > r.terminal(&tipped) + r.energy_cost(0.5));
+    }
+
+    #[test]
+    fn the_sharp_term_is_the_mean_of_both_halves_shares() {
+        let r = RewardConfig {
+            upright: 0.0,
+            ready: 0.0,
+            feet_first: 0.0,
+            success: 0.0,
+            ..RewardConfig::default()
+        };
+        let pose = |tf: f64, tb: f64| TouchDownPose {
+            tilt_front_deg: tf,
+            tilt_back_deg: tb,
+            joints_rad: [0.0; 5],
+            feet_first: false,
+        };
+        let sharp = |t: f64| (-t / r.precise_scale_deg).exp();
+        // One half perfect, the other far off: half the term, not none of it.
+        let one_half = r.terminal(&pose(0.0, 90.0));
+        assert!((one_half - r.precise * 0.5 * (1.0 + sharp(90.0))).abs() < 1e-12);
+        assert!(one_half > 0.49 * r.precise && one_half < 0.51 * r.precise);
+        // Swapping the halves changes nothing; both perfect earn it all.
+        assert_eq!(r.terminal(&pose(3.0, 1.0)), r.terminal(&pose(1.0, 3.0)));
+        assert!((r.terminal(&pose(0.0, 0.0)) - r.precise).abs() < 1e-12);
     }
 }

@@ -13,7 +13,8 @@
 //! * Parallelism: a rayon pool of its own (`threads`), so a trainer can keep
 //!   other work (candle) off these threads.
 
-use crate::cat_env::{CatEnv, EnvConfig, EnvError, EpisodeOutcome, Space, ACT_DIM, OBS_DIM};
+use crate::cat_env::{CatEnv, EnvConfig, EnvError, EpisodeOutcome};
+use crate::spaces::{Space, ACT_DIM, ACT_NAMES, OBS_DIM};
 use rayon::prelude::*;
 
 /// A seed for sub-environment `index` from the master seed (SplitMix64).
@@ -127,7 +128,7 @@ impl VecEnv {
         if let Some(k) = actions.iter().position(|a| !a.is_finite()) {
             return Err(EnvError::NonFiniteAction {
                 index: k % ACT_DIM,
-                name: crate::cat_env::ACT_NAMES[k % ACT_DIM],
+                name: ACT_NAMES[k % ACT_DIM],
                 value: actions[k],
             });
         }

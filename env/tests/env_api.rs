@@ -1,8 +1,8 @@
 //! Gymnasium-style conformance of CatEnv and VecEnv, a random-action fuzz over
 //! the `robust` preset, and the bad-action cases.
 
-use cat_env::cat_env::{ACT_DIM, OBS_DIM};
 use cat_env::{ActionMode, CatEnv, EnvConfig, EnvError, Randomization, VecEnv};
+use cat_env::{ACT_DIM, OBS_DIM};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -198,7 +198,7 @@ fn the_mirror_image_of_an_episode_is_an_episode() {
     // The robot is symmetric about S's x-z plane. A mirrored release, flown
     // with mirrored actions, must give the mirrored observations
     // (MIRROR_OBS_SIGN, MIRROR_ACT_SIGN) and the same reward, energy and tilts.
-    use cat_env::cat_env::{MIRROR_ACT_SIGN, MIRROR_OBS_SIGN};
+    use cat_env::{MIRROR_ACT_SIGN, MIRROR_OBS_SIGN};
     let cfg = robust(ActionMode::Normalized);
     let mut rng = ChaCha8Rng::seed_from_u64(17);
     for episode in 0..4 {
@@ -303,8 +303,8 @@ fn the_angular_momentum_observation_is_the_release_momentum_seen_from_the_front_
     // what the bodies' velocities give; the exact drop has none at all. After
     // touch-down (rapier) it is the rapier robot's own momentum.
     use cat_env::dynamics::FRONT;
-    use cat_env::landing::{LandingConfig, LandingServos};
     use cat_env::nalgebra::Vector3;
+    use cat_env::{LandingConfig, LandingServos};
     let l_of = |obs: &[f32; OBS_DIM]| Vector3::new(obs[24], obs[25], obs[26]).cast::<f64>();
     let mut rng = ChaCha8Rng::seed_from_u64(5);
 

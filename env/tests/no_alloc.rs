@@ -1,7 +1,7 @@
 //! One CatEnv step (and a reset) allocates nothing on the heap: counted by a
 //! global allocator wrapper.
 
-use cat_env::cat_env::ACT_DIM;
+use cat_env::ACT_DIM;
 use cat_env::{ActionMode, CatEnv, EnvConfig, Randomization};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};

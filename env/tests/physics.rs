@@ -1,11 +1,13 @@
 //! Physics tests of the exact flight dynamics: each would catch a wrong model.
 
+mod common;
+
+use cat_env::dynamics::half_inertias;
 use cat_env::dynamics::{MassProperties, FRONT};
 use cat_env::nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use cat_env::table::{drive_table, fly_table, Ending};
+use cat_env::ServoTable;
 use cat_env::{Flight, FlightConfig, Release, RobotModel};
-use cat_policies::rollout::drive_table;
-use cat_policies::sweep::exact_half_inertias;
-use cat_policies::{fly_table, Ending, PaperSchedule, ServoTable};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -125,7 +127,7 @@ fn half_inertias_match_the_papers_eq_14_and_15() {
     let model = RobotModel::paper();
     for k in 0..=18 {
         let beta = (5.0 * k as f64).to_radians();
-        let (i_s, i_a) = exact_half_inertias(&model, beta);
+        let (i_s, i_a) = half_inertias(&model, beta);
         let eq14 = (1.6 * beta.cos().powi(2) + 2.8 * beta.cos() + 3.5) * 1e-3;
         let exact14 = (3.48 + 2.75 * beta.cos() + 1.64 * beta.cos().powi(2)) * 1e-3;
         assert!(
@@ -219,7 +221,7 @@ fn flip_converges_at_fourth_order() {
 
 #[test]
 fn paper_schedule_flip_is_converged_at_the_default_step() {
-    let table = PaperSchedule::baseline().to_table().unwrap();
+    let table = common::paper_baseline();
     let r = Release::paper();
     let fine = flip_of(&table, &r, 1e-4);
     let default = flip_of(&table, &r, cat_env::flight::DEFAULT_MAX_STEP_S);
@@ -229,7 +231,7 @@ fn paper_schedule_flip_is_converged_at_the_default_step() {
 #[test]
 fn negated_twists_give_the_mirrored_flip() {
     let model = RobotModel::paper();
-    let table = PaperSchedule::baseline().to_table().unwrap();
+    let table = common::paper_baseline();
     let mirrored = table.mirrored();
     for (a, b) in table.rates.iter().zip(&mirrored.rates) {
         assert_eq!([a[0], a[1], -a[2], a[3], -a[4]], *b);
@@ -298,7 +300,7 @@ fn held_servos_keep_a_torque_free_rotation() {
 #[test]
 fn touchdown_is_located_to_a_microsecond() {
     let model = RobotModel::paper();
-    let table = PaperSchedule::baseline().to_table().unwrap();
+    let table = common::paper_baseline();
     let t = |h: f64| {
         let (s, f) = fly_table(&model, &Release::paper(), &table, Ending::DROP, h).unwrap();
         assert!(

@@ -1,3 +1,4 @@
+use cat_env::table::{fly_table, Ending};
 use cat_policies::*;
 fn main() {
     let model = cat_env::RobotModel::paper();

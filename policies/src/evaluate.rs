@@ -1,18 +1,20 @@
 //! Evaluation rollouts: any policy, one release or many.
 //!
-//! Open-loop tables are flown exactly (a step boundary at every row, as
-//! [`crate::rollout`] does); closed-loop policies act at the environment's
-//! control rate through [`CatEnv`]. Either way the release (and, for the
-//! `robust` preset, the randomised robot) comes from [`CatEnv::reset`] with the
-//! episode's seed, so every policy sees the same releases.
+//! [`run_episode`] is the one way an episode is run. Open-loop tables are
+//! flown exactly by [`CatEnv::run_table`] (a step boundary at every row);
+//! closed-loop policies act at the environment's control rate through
+//! [`CatEnv::step`]. Either way the release (and, for the `robust` preset, the
+//! randomised robot) comes from [`CatEnv::reset`] with the episode's seed, so
+//! every policy sees the same releases, and the rapier landing (when the
+//! config has one) is the environment's.
 
 use crate::learned::LearnedPolicy;
-use crate::rollout::{fly_table, Ending};
-use crate::table::ServoTable;
-use cat_env::cat_env::{ACT_DIM, OBS_DIM};
-use cat_env::landing::{Landing, LandingReport, LandingSample};
+use cat_env::landing::{LandingReport, LandingSample};
 use cat_env::vec_env::derive_seed;
-use cat_env::{ActionMode, CatEnv, EnvConfig, FlightSummary, Randomization, ResetInfo, RobotModel};
+use cat_env::{
+    CatEnv, EnvConfig, EpisodeOutcome, FlightSummary, ResetInfo, RobotModel, ServoTable,
+    TracePoint, ACT_DIM, OBS_DIM,
+};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution as _, StandardNormal};
@@ -23,7 +25,8 @@ pub trait Policy: Send + Sync {
     /// Servo rates, rad/s at the servo side (order 2, 3, 5, 7, 9), for the control
     /// step starting at time `t_s` with observation `obs` on robot `model`.
     fn servo_rates(&self, t_s: f64, obs: &[f32; OBS_DIM], model: &RobotModel) -> [f64; ACT_DIM];
-    /// The open-loop table, if the policy is one (evaluated exactly).
+    /// The open-loop table, if the policy is one: the environment then flies
+    /// its switches exactly instead of at the control rate.
     fn as_table(&self) -> Option<&ServoTable> {
         None
     }
@@ -71,14 +74,30 @@ impl Policy for LearnedPolicy {
     }
 }
 
-/// One point of an episode's trace.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TracePoint {
-    pub t_s: f64,
-    /// q2, q3, q5, q7, q9, rad.
-    pub joints_rad: [f64; 5],
-    /// Servo commands in force from `t_s`, rad/s servo side.
-    pub servo_rates: [f64; 5],
+/// Whether a learned policy acts on its mean or on samples of its Gaussian.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Actions {
+    /// The mean action: deterministic.
+    #[default]
+    Mean,
+    /// Sampled actions, seeded from the episode's seed.
+    Sampled,
+}
+
+/// How an episode is run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RunOptions {
+    /// Record the joints and commands over the flight (for plots and exports).
+    pub trace: bool,
+    pub actions: Actions,
+}
+
+impl RunOptions {
+    /// With a trace.
+    pub const TRACED: RunOptions = RunOptions {
+        trace: true,
+        actions: Actions::Mean,
+    };
 }
 
 /// One evaluated release.
@@ -88,131 +107,74 @@ pub struct Episode {
     pub start: ResetInfo,
     /// The flight, to touch-down.
     pub summary: FlightSummary,
+    /// The episode's outcome as the environment reports it (its return, and
+    /// the rapier landing's report when the config has a landing).
+    pub outcome: EpisodeOutcome,
+    /// The flight's trace, with [`RunOptions::trace`].
     pub trace: Vec<TracePoint>,
-    /// The rapier landing's outcome, when the config has a landing and the
-    /// flight touched down.
-    pub landing: Option<LandingReport>,
-    /// Its samples, when the landing config records them.
+    /// The landing's samples, when the landing config records them.
     pub landing_trace: Vec<LandingSample>,
 }
 
-/// The environment config of a preset for evaluation.
-pub fn preset_config(preset: &str, model: RobotModel) -> anyhow::Result<EnvConfig> {
-    let randomization = Randomization::preset(preset)
-        .ok_or_else(|| anyhow::anyhow!("unknown preset `{preset}`: use `paper` or `robust`"))?;
-    Ok(EnvConfig {
-        model,
-        randomization,
-        action_mode: ActionMode::ServoRates,
-        ..EnvConfig::default()
-    })
+impl Episode {
+    /// The rapier landing's report, when the config has a landing and the
+    /// flight touched down.
+    pub fn landing(&self) -> Option<&LandingReport> {
+        self.outcome.landing.as_ref()
+    }
 }
 
 /// Run one release of `policy` in an environment of `cfg`, reset with `seed`.
+/// This is the one way an episode is run: an open-loop table is flown by
+/// [`CatEnv::run_table`] (a step boundary at every row), any other policy acts
+/// at the control rate through [`CatEnv::step`].
 pub fn run_episode(
     policy: &dyn Policy,
     cfg: &EnvConfig,
     seed: u64,
-    with_trace: bool,
+    opts: RunOptions,
 ) -> anyhow::Result<Episode> {
-    run_episode_with(policy, cfg, seed, with_trace, false)
-}
-
-/// [`run_episode`], with sampled actions when `stochastic` (seeded from `seed`).
-pub fn run_episode_with(
-    policy: &dyn Policy,
-    cfg: &EnvConfig,
-    seed: u64,
-    with_trace: bool,
-    stochastic: bool,
-) -> anyhow::Result<Episode> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_a5a5);
     let mut env = CatEnv::new(*cfg)?;
-    let (mut obs, info) = env.reset(Some(seed))?;
-    if let Some(table) = policy.as_table() {
-        let ending = Ending::TouchDown {
-            max_time_s: cfg.max_time_s,
-        };
-        let (summary, flight) =
-            fly_table(&info.model, &info.release, table, ending, cfg.max_step_s)?;
-        let mut trace = Vec::new();
-        if with_trace {
-            // Sample the exact flight every 5 ms for plots.
-            let cfg_f = cat_env::FlightConfig {
-                max_step_s: cfg.max_step_s,
-                ..Default::default()
-            };
-            let mut f = cat_env::Flight::new(&info.model, &info.release, cfg_f)?;
-            let mut t = 0.0;
-            while f.touchdown().is_none() && t < summary.t_end_s {
-                trace.push(TracePoint {
-                    t_s: f.time_s(),
-                    joints_rad: f.joint_angles(),
-                    servo_rates: table.command_at(f.time_s()),
-                });
-                t += 0.005;
-                crate::rollout::drive_table(&mut f, table, t.min(summary.t_end_s))?;
-            }
-            trace.push(TracePoint {
-                t_s: f.time_s(),
-                joints_rad: f.joint_angles(),
-                servo_rates: table.command_at(f.time_s()),
-            });
-        }
-        let (mut landing, mut landing_trace) = (None, Vec::new());
-        if let (Some(lcfg), Some(td)) = (cfg.landing, summary.touchdown) {
-            // The table goes on giving its commands (used with `Follow` servos).
-            let mut l = Landing::start(&flight, lcfg)?;
-            let dt = 1.0 / cfg.control_hz;
-            while !l.is_over() {
-                l.set_servo_rates(&table.command_at(td.time_s + l.robot().time_s()));
-                l.advance(dt)?;
-            }
-            landing = Some(l.report());
-            landing_trace = l.trace().to_vec();
-        }
-        return Ok(Episode {
-            start: info,
-            summary,
-            trace,
-            landing,
-            landing_trace,
-        });
-    }
+    let (mut obs, start) = env.reset(Some(seed))?;
     let mut trace = Vec::new();
-    loop {
-        let t = env.flight().time_s();
-        let rates = if stochastic {
-            policy.sample(t, &obs, &info.model, &mut rng)
-        } else {
-            policy.servo_rates(t, &obs, &info.model)
-        };
-        if with_trace && env.landing().is_none() {
-            trace.push(TracePoint {
-                t_s: t,
-                joints_rad: env.flight().joint_angles(),
-                servo_rates: rates,
-            });
+    let outcome = match policy.as_table() {
+        Some(table) => env.run_table(table, opts.trace.then_some(&mut trace))?,
+        None => {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_a5a5);
+            loop {
+                let t = env.flight().time_s();
+                let rates = match opts.actions {
+                    Actions::Sampled => policy.sample(t, &obs, &start.model, &mut rng),
+                    Actions::Mean => policy.servo_rates(t, &obs, &start.model),
+                };
+                if opts.trace && env.landing().is_none() {
+                    trace.push(TracePoint {
+                        t_s: t,
+                        joints_rad: env.flight().joint_angles(),
+                        servo_rates: rates,
+                    });
+                }
+                let action: [f32; ACT_DIM] = std::array::from_fn(|j| rates[j] as f32);
+                let s = env.step(&action)?;
+                obs = s.obs;
+                if let Some(outcome) = s.info.outcome {
+                    if opts.trace {
+                        trace.push(TracePoint {
+                            t_s: env.flight().time_s(),
+                            joints_rad: env.flight().joint_angles(),
+                            servo_rates: [0.0; 5],
+                        });
+                    }
+                    break outcome;
+                }
+            }
         }
-        let action: [f32; ACT_DIM] = std::array::from_fn(|j| rates[j] as f32);
-        let s = env.step(&action)?;
-        obs = s.obs;
-        if s.terminated || s.truncated {
-            break;
-        }
-    }
-    if with_trace {
-        trace.push(TracePoint {
-            t_s: env.flight().time_s(),
-            joints_rad: env.flight().joint_angles(),
-            servo_rates: [0.0; 5],
-        });
-    }
+    };
     Ok(Episode {
-        start: info,
+        start,
         summary: env.flight().summary(),
+        outcome,
         trace,
-        landing: env.landing().map(|l| l.report()),
         landing_trace: env
             .landing()
             .map(|l| l.trace().to_vec())
@@ -220,28 +182,17 @@ pub fn run_episode_with(
     })
 }
 
-/// `n` releases of `policy` in parallel, the i-th reset with `derive_seed(seed, i)`
-/// (without traces).
+/// `n` releases of `policy` in parallel, the i-th reset with `derive_seed(seed, i)`.
 pub fn evaluate_many(
     policy: &dyn Policy,
     cfg: &EnvConfig,
     n: usize,
     seed: u64,
-) -> anyhow::Result<Vec<Episode>> {
-    evaluate_many_with(policy, cfg, n, seed, false)
-}
-
-/// [`evaluate_many`], with sampled actions when `stochastic`.
-pub fn evaluate_many_with(
-    policy: &dyn Policy,
-    cfg: &EnvConfig,
-    n: usize,
-    seed: u64,
-    stochastic: bool,
+    opts: RunOptions,
 ) -> anyhow::Result<Vec<Episode>> {
     (0..n)
         .into_par_iter()
-        .map(|i| run_episode_with(policy, cfg, derive_seed(seed, i as u64), false, stochastic))
+        .map(|i| run_episode(policy, cfg, derive_seed(seed, i as u64), opts))
         .collect()
 }
 
@@ -357,30 +308,38 @@ impl EvalStats {
 mod tests {
     use super::*;
     use crate::PaperSchedule;
+    use cat_env::{ActionMode, Preset};
 
     #[test]
     fn table_episode_on_the_paper_preset_is_the_exact_flight() {
         let table = PaperSchedule::baseline().to_table().unwrap();
-        let cfg = preset_config("paper", RobotModel::paper()).unwrap();
-        let e = run_episode(&table, &cfg, 0, true).unwrap();
-        let (exact, _) = fly_table(
+        let cfg = EnvConfig::for_preset(Preset::Paper, RobotModel::paper(), ActionMode::ServoRates);
+        let e = run_episode(&table, &cfg, 0, RunOptions::default()).unwrap();
+        let (exact, _) = cat_env::table::fly_table(
             &RobotModel::paper(),
             &cat_env::Release::paper(),
             &table,
-            Ending::TouchDown { max_time_s: 1.5 },
+            cat_env::table::Ending::TouchDown { max_time_s: 1.5 },
             cfg.max_step_s,
         )
         .unwrap();
         assert_eq!(e.summary, exact);
-        assert!(e.trace.len() > 100);
+        assert!(e.trace.is_empty());
+        // A trace samples every 5 ms, and moves the figures only within the
+        // solver's step error.
+        let traced = run_episode(&table, &cfg, 0, RunOptions::TRACED).unwrap();
+        assert!(traced.trace.len() > 100);
+        assert!((traced.summary.flip_deg - exact.flip_deg).abs() < 1e-5);
+        assert!((traced.summary.energy.total_j() - exact.energy.total_j()).abs() < 1e-5);
     }
 
     #[test]
     fn the_episode_csv_gives_each_release_it_flew() {
         use cat_env::nalgebra::{UnitQuaternion, Vector3};
         let table = PaperSchedule::baseline().to_table().unwrap();
-        let cfg = preset_config("robust", RobotModel::paper()).unwrap();
-        let episodes = evaluate_many(&table, &cfg, 20, 5).unwrap();
+        let cfg =
+            EnvConfig::for_preset(Preset::Robust, RobotModel::paper(), ActionMode::ServoRates);
+        let episodes = evaluate_many(&table, &cfg, 20, 5, RunOptions::default()).unwrap();
         let csv = episodes_csv(&episodes);
         let mut lines = csv.lines();
         let header: Vec<&str> = lines.next().unwrap().split(',').collect();

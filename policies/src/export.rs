@@ -14,12 +14,9 @@
 //!   `policy_act(const float obs[CAT_NET_OBS_DIM], float act[5])`, `act` the normalised
 //!   command in [−1, 1] (servo rate = act × `cat_net_rate_limit_rad_s`).
 
-use crate::evaluate::{preset_config, run_episode, Policy};
+use crate::evaluate::{run_episode, Policy, RunOptions};
 use crate::learned::{Dense, LearnedPolicy, Mlp};
-use crate::table::ServoTable;
-use cat_env::cat_env::{OBS_DIM, OBS_NAMES};
-use cat_env::EnvConfig;
-use cat_env::FlightSummary;
+use cat_env::{ActionMode, EnvConfig, FlightSummary, Preset, ServoTable, OBS_DIM, OBS_NAMES};
 use std::fmt::Write as _;
 
 /// Rate-to-pulse mapping of a continuous-rotation hobby servo at 50 Hz:
@@ -85,7 +82,7 @@ pub enum ExportError {
 /// control rate to touch-down, then zeros. Returns the table (servo side,
 /// rad/s, unquantised) and the flight it came from.
 pub fn open_loop_table(policy: &LearnedPolicy) -> anyhow::Result<(ServoTable, FlightSummary)> {
-    let mut cfg = preset_config("paper", policy.meta.model)?;
+    let mut cfg = EnvConfig::for_preset(Preset::Paper, policy.meta.model, ActionMode::ServoRates);
     cfg.control_hz = policy.meta.control_hz;
     cfg.max_time_s = policy.meta.max_time_s;
     commands_table(policy, &cfg, 0)
@@ -99,7 +96,7 @@ pub fn commands_table(
     cfg: &EnvConfig,
     seed: u64,
 ) -> anyhow::Result<(ServoTable, FlightSummary)> {
-    let ep = run_episode(policy, cfg, seed, true)?;
+    let ep = run_episode(policy, cfg, seed, RunOptions::TRACED)?;
     let period = 1.0 / cfg.control_hz;
     // Every trace point but the last is a control step; the last is the touch-down.
     let steps = ep.trace.len() - 1;

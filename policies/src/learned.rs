@@ -14,8 +14,8 @@
 //! Inference runs on the host in f32: the same code the trainer uses to act
 //! while collecting, so evaluation and training see the same network.
 
-use cat_env::cat_env::{ACT_DIM, OBS_DIM};
 use cat_env::RobotModel;
+use cat_env::{ACT_DIM, OBS_DIM};
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -57,7 +57,7 @@ pub struct CheckpointMeta {
     /// Normalised observations are clipped to ± this.
     pub obs_clip: f64,
     /// Environment preset the policy was trained on (`paper` or `robust`).
-    pub preset: String,
+    pub preset: cat_env::Preset,
     pub model: RobotModel,
     pub control_hz: f64,
     pub max_time_s: f64,
@@ -387,7 +387,7 @@ pub fn write_checkpoint_dir(
     std::fs::create_dir_all(&tmp).map_err(|e| io_err(&tmp, e))?;
     let write = |file: &str, bytes: &[u8]| -> Result<(), CheckpointError> {
         let p = tmp.join(file);
-        crate::io::write_atomic(&p, bytes).map_err(|e| io_err(&p, e))
+        cat_env::io::write_atomic(&p, bytes).map_err(|e| io_err(&p, e))
     };
     write("policy.safetensors", &safetensors_bytes(&policy.tensors())?)?;
     for (file, bytes) in extra {
@@ -425,7 +425,7 @@ mod tests {
                 obs_var: vec![2.0; OBS_DIM],
                 obs_count: 10.0,
                 obs_clip: 10.0,
-                preset: "paper".into(),
+                preset: cat_env::Preset::Paper,
                 model: RobotModel::paper(),
                 control_hz: 50.0,
                 max_time_s: 1.5,
@@ -455,7 +455,8 @@ mod tests {
         let run = dir.path().join("run");
         let ck = run.join("checkpoints").join("update-000003");
         write_checkpoint_dir(&ck, &p, &[]).unwrap();
-        crate::io::write_atomic(&run.join("checkpoints").join("latest"), b"update-000003").unwrap();
+        cat_env::io::write_atomic(&run.join("checkpoints").join("latest"), b"update-000003")
+            .unwrap();
         let back = LearnedPolicy::load(&run).unwrap();
         assert_eq!(back, p);
         let obs = [0.3f32; OBS_DIM];

@@ -1,25 +1,29 @@
 //! # cat_policies: schedules and policies for the cat robot
 //!
-//! * [`table`]: open-loop servo tables (CSV), the firmware's format.
+//! * [`evaluate`]: the [`Policy`] trait, the one episode runner, many releases
+//!   in parallel and their statistics, the eval CSV.
 //! * [`paper`]: the paper's hand-tuned schedule and its family.
-//! * [`rollout`]: flying an open-loop table exactly.
+//! * [`learned`]: learned policies: the checkpoint format, host inference.
+//! * [`theory`]: the paper's closed-form Section II model.
+//! * [`sweep`]: the paper's Section III studies on the exact model.
+//! * [`search`]: `tune-paper` and `optimize` (sep-CMA-ES).
+//! * [`export`]: the firmware export to C (tables, actors, int8).
+//! * [`report`]: one release's figures as JSON and a table.
+//! * [`plot`]: PNG plots.
+//!
+//! Servo tables and flying them exactly are physics: they live in
+//! [`cat_env::table`].
 
-pub mod io;
-pub mod paper;
-pub mod rollout;
-pub mod table;
-
-pub use paper::PaperSchedule;
-pub use rollout::{fly_table, Ending};
-pub use table::ServoTable;
 pub mod evaluate;
+pub mod export;
 pub mod learned;
+pub mod paper;
 pub mod plot;
 pub mod report;
 pub mod search;
 pub mod sweep;
 pub mod theory;
 
-pub use evaluate::Policy;
+pub use evaluate::{run_episode, Policy, RunOptions};
 pub use learned::LearnedPolicy;
-pub mod export;
+pub use paper::PaperSchedule;

@@ -3,15 +3,13 @@
 
 use anyhow::{bail, Context, Result};
 use cat_env::landing::{LandingConfig, LandingReport, LandingServos};
-use cat_env::{Release, RobotModel};
-use cat_policies::evaluate::{
-    episodes_csv, evaluate_many_with, preset_config, run_episode_with, EvalStats,
-};
+use cat_env::table::{fly_table, Ending};
+use cat_env::{ActionMode, EnvConfig, Preset, Release, RobotModel, ServoTable};
+use cat_policies::evaluate::{episodes_csv, evaluate_many, Actions, EvalStats};
 use cat_policies::report::EvalReport;
-use cat_policies::rollout::{fly_table, Ending};
 use cat_policies::search::{optimize_table, tune_paper, Found, OptimizeConfig, TuneConfig};
-use cat_policies::{LearnedPolicy, PaperSchedule, Policy, ServoTable};
-use clap::{Args, Parser, Subcommand};
+use cat_policies::{run_episode, LearnedPolicy, PaperSchedule, Policy, RunOptions};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -65,9 +63,9 @@ enum Command {
         /// Releases to evaluate (more than one: the distribution of the figures).
         #[arg(long, default_value_t = 1)]
         episodes: usize,
-        /// Release preset: `paper` (MODEL.md's exact release) or `robust` (randomised).
-        #[arg(long, default_value = "paper")]
-        preset: String,
+        /// Release preset: the model's exact release, or randomised ones.
+        #[arg(long, value_enum, default_value_t = Preset::Paper)]
+        preset: Preset,
         /// Seed of the releases (episode i uses a seed derived from it).
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -86,13 +84,13 @@ enum Command {
         /// Print one JSON object instead of a table.
         #[arg(long)]
         json: bool,
-        /// After touch-down: `none` (the flight ends there) or `rapier` (rapier3d
-        /// simulates the landing on the ground; the JSON gains a `landing` object).
-        #[arg(long, default_value = "none", conflicts_with_all = ["episodes", "free_fall"])]
-        landing: String,
-        /// With --landing rapier: the servos `hold` the touch-down shape or `follow` the policy.
-        #[arg(long, default_value = "hold")]
-        landing_servos: String,
+        /// After touch-down: the flight ends there, or rapier3d simulates the
+        /// landing on the ground (the JSON gains a `landing` object).
+        #[arg(long, value_enum, default_value_t = AfterTouchDown::None, conflicts_with_all = ["episodes", "free_fall"])]
+        landing: AfterTouchDown,
+        /// With --landing rapier: the servos hold the touch-down shape or follow the policy.
+        #[arg(long, value_enum, default_value_t = LandingServos::Hold)]
+        landing_servos: LandingServos,
         /// With --landing rapier: simulated time after touch-down, s.
         #[arg(long, default_value_t = 0.5)]
         landing_time: f64,
@@ -110,10 +108,9 @@ enum Command {
         /// A run folder of `train` (or one of its checkpoint folders).
         #[arg(long)]
         policy: PathBuf,
-        /// `c` (open-loop table header), `csv` (the table format eval reads), `json`,
-        /// `c-net` (closed-loop actor, float32) or `c-net-int8` (int8 weights).
-        #[arg(long)]
-        format: String,
+        /// What to write.
+        #[arg(long, value_enum)]
+        format: ExportFormat,
         /// Output file (written atomically).
         #[arg(long)]
         out: PathBuf,
@@ -169,6 +166,30 @@ enum Command {
         #[command(flatten)]
         common: Common,
     },
+}
+
+/// What happens after touch-down in `eval`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum AfterTouchDown {
+    /// The flight ends at touch-down.
+    None,
+    /// rapier3d simulates the landing.
+    Rapier,
+}
+
+/// The firmware export's formats.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ExportFormat {
+    /// The open-loop table as a C99 header.
+    C,
+    /// The open-loop table as the CSV `eval --policy table:` reads.
+    Csv,
+    /// The open-loop table as JSON.
+    Json,
+    /// The closed-loop actor in C, float32.
+    CNet,
+    /// The closed-loop actor in C, int8 weights.
+    CNetInt8,
 }
 
 /// What `tune-paper` and `optimize` share.
@@ -349,12 +370,20 @@ fn run(cli: Cli) -> Result<()> {
                 parse_policy(&policy, beta, leg_rate)?
             };
             anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
-            let mut cfg = preset_config(&preset, model)?;
+            let mut cfg = EnvConfig::for_preset(preset, model, ActionMode::ServoRates);
             cfg.max_step_s = common.max_step;
+            let actions = match stochastic {
+                true => Actions::Sampled,
+                false => Actions::Mean,
+            };
+            let opts = RunOptions {
+                trace: false,
+                actions,
+            };
             if episodes > 1 || csv.is_some() || histogram.is_some() {
-                let all = evaluate_many_with(policy.as_ref(), &cfg, episodes, seed, stochastic)?;
+                let all = evaluate_many(policy.as_ref(), &cfg, episodes, seed, opts)?;
                 if let Some(p) = &csv {
-                    cat_policies::io::write_atomic(p, episodes_csv(&all).as_bytes())?;
+                    cat_env::io::write_atomic(p, episodes_csv(&all).as_bytes())?;
                     eprintln!("wrote {}", p.display());
                 }
                 if let Some(p) = &histogram {
@@ -374,50 +403,36 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 return Ok(());
             }
-            match landing.as_str() {
-                "none" => {}
-                "rapier" => {
-                    let servos = match landing_servos.as_str() {
-                        "hold" => LandingServos::Hold,
-                        "follow" => LandingServos::Follow,
-                        s => bail!("unknown --landing-servos `{s}`: use `hold` or `follow`"),
-                    };
-                    let lcfg = LandingConfig {
-                        duration_s: landing_time,
-                        substeps: landing_substeps,
-                        servos,
-                        record_trace: landing_plot.is_some(),
-                        ..LandingConfig::default()
-                    };
-                    let seed = cat_env::vec_env::derive_seed(seed, 0);
-                    let cfg = cat_env::EnvConfig {
-                        landing: Some(lcfg),
-                        ..cfg
-                    };
-                    let episode = run_episode_with(policy.as_ref(), &cfg, seed, false, false)?;
-                    let (summary, trace) = (episode.summary, episode.landing_trace);
-                    let report = episode.landing.ok_or_else(|| {
-                        anyhow::anyhow!("the flight did not touch down by {} s", cfg.max_time_s)
-                    })?;
-                    if let Some(p) = &landing_plot {
-                        cat_policies::plot::landing(p, &trace)?;
-                        eprintln!("wrote {}", p.display());
-                    }
-                    let flight = EvalReport::from(&summary);
-                    if json {
-                        let mut v = serde_json::to_value(flight)?;
-                        v["landing"] = serde_json::to_value(report)?;
-                        println!("{}", serde_json::to_string_pretty(&v)?);
-                    } else {
-                        print!("{}", flight.to_table());
-                        print!("{}", landing_table(&report));
-                    }
-                    return Ok(());
+            let seed = cat_env::vec_env::derive_seed(seed, 0);
+            if landing == AfterTouchDown::Rapier {
+                cfg.landing = Some(LandingConfig {
+                    duration_s: landing_time,
+                    substeps: landing_substeps,
+                    servos: landing_servos,
+                    record_trace: landing_plot.is_some(),
+                    ..LandingConfig::default()
+                });
+                let episode = run_episode(policy.as_ref(), &cfg, seed, RunOptions::default())?;
+                let report = *episode.landing().ok_or_else(|| {
+                    anyhow::anyhow!("the flight did not touch down by {} s", cfg.max_time_s)
+                })?;
+                if let Some(p) = &landing_plot {
+                    cat_policies::plot::landing(p, &episode.landing_trace)?;
+                    eprintln!("wrote {}", p.display());
                 }
-                s => bail!("unknown --landing `{s}`: use `none` or `rapier`"),
+                let flight = EvalReport::from(&episode.summary);
+                if json {
+                    let mut v = serde_json::to_value(flight)?;
+                    v["landing"] = serde_json::to_value(report)?;
+                    println!("{}", serde_json::to_string_pretty(&v)?);
+                } else {
+                    print!("{}", flight.to_table());
+                    print!("{}", landing_table(&report));
+                }
+                return Ok(());
             }
             let summary = match (policy.as_table(), free_fall) {
-                (Some(table), Some(_)) | (Some(table), None) if preset == "paper" => {
+                (Some(table), Some(_)) if preset == Preset::Paper => {
                     fly_table(
                         &model,
                         &Release::paper(),
@@ -428,10 +443,7 @@ fn run(cli: Cli) -> Result<()> {
                     .0
                 }
                 (_, Some(_)) => bail!("--free-fall needs an open-loop table on the paper preset"),
-                _ => {
-                    let seed = cat_env::vec_env::derive_seed(seed, 0);
-                    run_episode_with(policy.as_ref(), &cfg, seed, false, stochastic)?.summary
-                }
+                _ => run_episode(policy.as_ref(), &cfg, seed, opts)?.summary,
             };
             let report = EvalReport::from(&summary);
             if json {
@@ -451,11 +463,6 @@ fn run(cli: Cli) -> Result<()> {
             pulse_max_us,
         } => {
             use cat_policies::export::*;
-            let formats = ["c", "csv", "json", "c-net", "c-net-int8"];
-            anyhow::ensure!(
-                formats.contains(&format.as_str()),
-                "unknown format `{format}`: use one of {formats:?}"
-            );
             let p = LearnedPolicy::load(&policy)
                 .with_context(|| format!("loading the policy of {}", policy.display()))?;
             let h = hashes(&p);
@@ -468,19 +475,21 @@ fn run(cli: Cli) -> Result<()> {
                     min_us: pulse_min_us,
                     max_us: pulse_max_us,
                 });
-            let text = match format.as_str() {
-                "c-net" => network_c(&p, false, h),
-                "c-net-int8" => network_c(&p, true, h),
-                _ => {
+            let text = match format {
+                ExportFormat::CNet => network_c(&p, false, h),
+                ExportFormat::CNetInt8 => network_c(&p, true, h),
+                ExportFormat::C | ExportFormat::Csv | ExportFormat::Json => {
                     let (table, _) = open_loop_table(&p)?;
-                    match format.as_str() {
-                        "c" => table_header_c(&table, period, h, pulse.as_ref(), flash_budget)?,
-                        "csv" => quantized(&table).to_csv_string(),
+                    match format {
+                        ExportFormat::C => {
+                            table_header_c(&table, period, h, pulse.as_ref(), flash_budget)?
+                        }
+                        ExportFormat::Csv => quantized(&table).to_csv_string(),
                         _ => table_json(&table, period, h),
                     }
                 }
             };
-            cat_policies::io::write_atomic(&out, text.as_bytes())
+            cat_env::io::write_atomic(&out, text.as_bytes())
                 .with_context(|| format!("writing {}", out.display()))?;
             eprintln!("wrote {}", out.display());
         }

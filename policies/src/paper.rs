@@ -9,7 +9,7 @@
 //! [`PaperSchedule`] generalises the constants (twist rate, turning time, when
 //! and how fast to unbend) so that `policies tune-paper` can search the family.
 
-use crate::table::ServoTable;
+use cat_env::table::ServoTable;
 use serde::{Deserialize, Serialize};
 
 /// Why a schedule's parameters were refused.

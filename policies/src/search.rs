@@ -10,9 +10,9 @@
 //! only penalty-free candidates are ever reported as the best.
 
 use crate::paper::PaperSchedule;
-use crate::rollout::{fly_table, Ending};
-use crate::table::ServoTable;
 use cat_env::metrics::LANDING_READY_DEG;
+use cat_env::table::ServoTable;
+use cat_env::table::{fly_table, Ending};
 use cat_env::{FlightSummary, Release, RobotModel};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

@@ -5,12 +5,8 @@
 
 use crate::paper::PaperSchedule;
 use crate::plot::{heat_map, line_chart, Series};
-use crate::rollout::{fly_table, Ending};
 use crate::theory::{adams, eq14_is, eq15_i, eq16_flip_deg, eq16_turning_rate};
-use cat_env::dynamics::{
-    MassProperties, ShapeFrame, ShapeMotion, BACK, FORE_LEGS, FRONT, HIND_LEGS,
-};
-use cat_env::nalgebra::Vector3;
+use cat_env::table::{fly_table, Ending};
 use cat_env::{FlightSummary, Release, RobotModel};
 use std::fmt::Write as _;
 use std::path::Path;
@@ -52,39 +48,6 @@ pub fn paper_point(
     })
 }
 
-/// Exact I_s (half about its own axis) and I (half about the line through both
-/// halves' centres of mass) of the front half at swing β and a 60° bend.
-pub fn exact_half_inertias(model: &RobotModel, beta_rad: f64) -> (f64, f64) {
-    let mp = MassProperties::new(model);
-    let f = ShapeFrame::new(
-        &mp,
-        &ShapeMotion {
-            q: [beta_rad, beta_rad, 0.0, 60f64.to_radians(), 0.0],
-            ..Default::default()
-        },
-    );
-    let about = |point: Vector3<f64>, axis: Vector3<f64>| -> f64 {
-        [FRONT, FORE_LEGS]
-            .iter()
-            .map(|&i| {
-                let b = &f.bodies[i];
-                let r = b.com - point;
-                let perp = r - axis * axis.dot(&r);
-                axis.dot(&(b.inertia * axis)) + mp.mass[i] * perp.norm_squared()
-            })
-            .sum()
-    };
-    let g = |a: usize, b: usize| {
-        (mp.mass[a] * f.bodies[a].com + mp.mass[b] * f.bodies[b].com) / (mp.mass[a] + mp.mass[b])
-    };
-    let (g1, g2) = (g(FRONT, FORE_LEGS), g(BACK, HIND_LEGS));
-    let e_f = f.bodies[FRONT].rot.column(0).into_owned();
-    (
-        about(Vector3::zeros(), e_f),
-        about(g1, (g1 - g2).normalize()),
-    )
-}
-
 /// Flip of a twist with the legs held at β from release (the closed form's
 /// own assumption), exact model, degrees.
 pub fn held_legs_flip_deg(
@@ -95,7 +58,7 @@ pub fn held_legs_flip_deg(
     let mut release = Release::paper();
     release.shape_rad[0] = beta_rad;
     release.shape_rad[1] = beta_rad;
-    let table = crate::ServoTable::new(
+    let table = cat_env::ServoTable::new(
         vec![0.0, 0.5],
         vec![[0.0, 0.0, 12.56, 0.0, 12.56], [0.0; 5]],
     )?;
@@ -197,7 +160,7 @@ pub fn run_sweep(model: &RobotModel, out: &Path, max_step_s: f64) -> anyhow::Res
     let exact: Vec<(f64, f64, f64)> = (0..=18)
         .map(|k| {
             let b = 5.0 * k as f64;
-            let (i_s, i) = exact_half_inertias(model, b.to_radians());
+            let (i_s, i) = cat_env::dynamics::half_inertias(model, b.to_radians());
             (b, i_s, i)
         })
         .collect();

@@ -1,9 +1,14 @@
 //! # cat_train: PPO for the cat robot
 //!
-//! * [`ppo`]: the whole algorithm and its hyperparameters, in one file.
+//! * [`ppo`]: the whole algorithm, in one file that reads like CleanRL's.
+//! * [`nn`]: its network pieces: normalisation, orthogonal init, the MLPs, Adam.
+//! * [`config`]: the hyperparameters, the curriculum, the presets' recipes.
+//! * [`run`]: a training run on disk: logs, checkpoints, resume.
+//! * [`report`]: the verdict of a run, with its plots.
 //! * [`tensorboard`]: event files TensorBoard reads.
-//! * [`run`]: a training run: its folder, logs, checkpoints, resume and report.
 
+pub mod config;
+pub mod nn;
 pub mod ppo;
 pub mod report;
 pub mod run;

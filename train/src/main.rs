@@ -3,8 +3,9 @@
 //! checkpoints under `runs/<timestamp>`, and ends with a verdict (`report.md`).
 
 use anyhow::{Context, Result};
-use cat_env::RobotModel;
-use cat_train::ppo::{PpoConfig, Trainer};
+use cat_env::{Preset, RobotModel};
+use cat_train::config::{RunConfig, TrainConfig};
+use cat_train::ppo::Trainer;
 use cat_train::report::write_report;
 use cat_train::run::{resume, save_checkpoint, EpisodeMeans, RunLog};
 use clap::Parser;
@@ -23,13 +24,13 @@ struct Cli {
     /// Random seed: with the same --envs, the same final weights bit for bit.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Release preset: `paper` (MODEL.md's exact drop) or `robust` (randomised).
-    /// `robust` also changes the defaults of --envs, --total-steps,
-    /// --learning-rate, --update-epochs, --energy-weight-end, --bound-coef,
-    /// --precise-scale and --hidden to its recipe (flags given on the command
-    /// line win).
-    #[arg(long, default_value = "paper")]
-    preset: String,
+    /// Release preset: the model's exact drop, or randomised releases.
+    /// `robust` also brings its recipe (`RunConfig::robust`): the defaults of
+    /// --envs, --total-steps, --learning-rate, --update-epochs,
+    /// --energy-weight-start, --energy-weight-end, --bound-coef,
+    /// --precise-scale and --hidden change; flags given on the command line win.
+    #[arg(long, value_enum, default_value_t = Preset::Paper)]
+    preset: Preset,
     /// Run folder (default: `runs/<timestamp>`).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -55,60 +56,51 @@ struct Cli {
     #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().precise_scale_deg)]
     precise_scale: f64,
     #[command(flatten)]
-    ppo: PpoConfig,
+    train: TrainConfig,
 }
 
-/// The `robust` preset's recipe: the flags whose `paper` defaults do not suit
-/// randomised releases (README, "Robust releases", has the runs behind each).
-/// Each applies only where the command line leaves the flag at its default.
-const ROBUST_RECIPE: &[(&str, &str)] = &[
-    // Rollouts of 4096 steps: the gradient must average over many releases.
-    ("envs", "16"),
-    // With 5 epochs, 12M steps take the wall time of 6M with 10, and reached
-    // 74.2 % success against 46.6 % (24 observations; 10 epochs at 12M was not tried).
-    ("total_steps", "12000000"),
-    ("update_epochs", "5"),
-    ("learning_rate", "1e-3"),
-    // Energy at 2.5/J outweighs 20° to 30° of tilt: cheap but not upright.
-    // Starting at 0.25/J lets the policy find the costlier motions that
-    // cancel a spin before energy is squeezed out (seed 1: 85.1 % against 60.0 %).
-    ("energy_weight_start", "0.25"),
-    ("energy_weight_end", "1"),
-    // Keeps the twist means inside the clip, where a change in them shows.
-    ("bound_coef", "0.01"),
-    // Some credit out to 30° of tilt, where most robust landings start.
-    ("precise_scale", "10"),
-    // 64-64 cannot hold one flip for every release.
-    ("hidden", "128"),
-];
-
-/// The command line, with the preset's recipe filling the flags it leaves at their defaults.
-fn parse_cli() -> Cli {
+/// The command line, and the run it asks for: the preset's recipe
+/// ([`RunConfig::of`]), with every flag given on the command line winning.
+fn parse_cli() -> Result<(Cli, RunConfig)> {
     use clap::{parser::ValueSource, CommandFactory, FromArgMatches};
-    let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
-    let matches = Cli::command().get_matches_from(&args);
-    let preset = matches.get_one::<String>("preset").map(String::as_str);
-    if preset != Some("robust") {
-        return Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
-    }
-    let mut args = args;
-    for (id, value) in ROBUST_RECIPE {
-        if matches.value_source(id) == Some(ValueSource::DefaultValue) {
-            args.push(format!("--{}", id.replace('_', "-")).into());
-            args.push(value.into());
+    let matches = Cli::command().get_matches();
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    let given = |id: &str| matches.value_source(id) == Some(ValueSource::CommandLine);
+    let mut run = RunConfig::of(cli.preset);
+    // The hyperparameters field by field (clap's ids are the field names).
+    let mut recipe = serde_json::to_value(&run.train)?;
+    if let serde_json::Value::Object(parsed) = serde_json::to_value(&cli.train)? {
+        for (field, value) in parsed {
+            if given(&field) {
+                recipe[field] = value;
+            }
         }
     }
-    Cli::try_parse_from(args).unwrap_or_else(|e| e.exit())
+    run.train = serde_json::from_value(recipe)?;
+    if given("envs") {
+        run.envs = cli.envs;
+    }
+    if given("precise_tolerance") {
+        run.reward.precise_tolerance_deg = cli.precise_tolerance;
+    }
+    if given("precise_scale") {
+        run.reward.precise_scale_deg = cli.precise_scale;
+    }
+    run.seed = cli.seed;
+    if let Some(p) = &cli.model {
+        run.model = RobotModel::load(p)?;
+    }
+    Ok((cli, run))
 }
 
 fn main() {
-    if let Err(e) = run(parse_cli()) {
+    if let Err(e) = parse_cli().and_then(|(cli, run_cfg)| run(cli, run_cfg)) {
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }
 }
 
-fn run(cli: Cli) -> Result<()> {
+fn run(cli: Cli, run_cfg: RunConfig) -> Result<()> {
     // candle gets one thread (at PPO sizes more are slower), the envs their own pool.
     std::env::set_var("RAYON_NUM_THREADS", "1");
     let _ = rayon::ThreadPoolBuilder::new()
@@ -122,10 +114,6 @@ fn run(cli: Cli) -> Result<()> {
     let (mut trainer, dir) = match &cli.resume {
         Some(dir) => (resume(dir, threads)?, dir.clone()),
         None => {
-            let model = match &cli.model {
-                Some(p) => RobotModel::load(p)?,
-                None => RobotModel::paper(),
-            };
             let dir = cli.out.clone().unwrap_or_else(|| {
                 PathBuf::from("runs").join(chrono::Local::now().format("%Y%m%d-%H%M%S").to_string())
             });
@@ -136,20 +124,7 @@ fn run(cli: Cli) -> Result<()> {
                 dir.display()
             );
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-            let reward = cat_env::reward::RewardConfig {
-                precise_tolerance_deg: cli.precise_tolerance,
-                precise_scale_deg: cli.precise_scale,
-                ..Default::default()
-            };
-            let trainer = Trainer::with_reward(
-                cli.ppo.clone(),
-                &cli.preset,
-                model,
-                reward,
-                cli.envs,
-                threads,
-                cli.seed,
-            )?;
+            let trainer = Trainer::new(&run_cfg, threads)?;
             (trainer, dir)
         }
     };
@@ -159,14 +134,14 @@ fn run(cli: Cli) -> Result<()> {
         trainer.preset,
         trainer.envs.num_envs(),
         total,
-        trainer.envs.num_envs() * trainer.cfg.num_steps,
+        trainer.envs.num_envs() * trainer.cfg.ppo.num_steps,
         dir.display()
     );
     let mut log = RunLog::open(&dir)?;
     let bar = if cli.quiet {
         indicatif::ProgressBar::hidden()
     } else {
-        indicatif::ProgressBar::new(trainer.cfg.total_steps)
+        indicatif::ProgressBar::new(trainer.cfg.ppo.total_steps)
     };
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps {per_sec} | {msg}")
@@ -178,9 +153,9 @@ fn run(cli: Cli) -> Result<()> {
     while trainer.update < total {
         let t0 = Instant::now();
         let (rollout, upd) = trainer.iterate()?;
-        let batch = (trainer.envs.num_envs() * trainer.cfg.num_steps) as f64;
+        let batch = (trainer.envs.num_envs() * trainer.cfg.ppo.num_steps) as f64;
         let sps = batch / t0.elapsed().as_secs_f64();
-        let means = EpisodeMeans::of(&rollout.episodes);
+        let means = EpisodeMeans::of(&rollout);
         log.update(&trainer, &means, &upd, sps)?;
         bar.set_position(trainer.global_step);
         if means.count > 0 {

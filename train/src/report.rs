@@ -3,10 +3,10 @@
 //! releases; plots of the learned motion and the learning curve.
 
 use anyhow::Result;
-use cat_env::FlightSummary;
-use cat_policies::evaluate::{evaluate_many, preset_config, run_episode, Episode, EvalStats};
+use cat_env::{ActionMode, EnvConfig, FlightSummary, Preset, ServoTable};
+use cat_policies::evaluate::{evaluate_many, run_episode, Episode, EvalStats, RunOptions};
 use cat_policies::plot::{line_chart, panels, Series};
-use cat_policies::{LearnedPolicy, PaperSchedule, Policy, ServoTable};
+use cat_policies::{LearnedPolicy, PaperSchedule, Policy};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -82,17 +82,23 @@ pub fn write_report(
             });
         }
     }
-    let paper_cfg = preset_config("paper", model)?;
-    let robust_cfg = preset_config("robust", model)?;
+    let paper_cfg = EnvConfig::for_preset(Preset::Paper, model, ActionMode::ServoRates);
+    let robust_cfg = EnvConfig::for_preset(Preset::Robust, model, ActionMode::ServoRates);
     let exact: Vec<Episode> = entries
         .iter()
-        .map(|e| run_episode(e.policy.as_ref(), &paper_cfg, 0, true))
+        .map(|e| run_episode(e.policy.as_ref(), &paper_cfg, 0, RunOptions::TRACED))
         .collect::<Result<_>>()?;
     let robust: Vec<EvalStats> = entries
         .iter()
         .map(|e| {
-            evaluate_many(e.policy.as_ref(), &robust_cfg, robust_episodes, 2024)
-                .map(|s| EvalStats::of(&s))
+            evaluate_many(
+                e.policy.as_ref(),
+                &robust_cfg,
+                robust_episodes,
+                2024,
+                RunOptions::default(),
+            )
+            .map(|s| EvalStats::of(&s))
         })
         .collect::<Result<_>>()?;
 
@@ -170,7 +176,7 @@ pub fn write_report(
 
     plot_motion(&dir.join("motion.png"), &exact[0], &exact[1])?;
     plot_learning_curve(dir)?;
-    cat_policies::io::write_atomic(&dir.join("report.md"), s.as_bytes())?;
+    cat_env::io::write_atomic(&dir.join("report.md"), s.as_bytes())?;
     Ok(s)
 }
 

@@ -9,10 +9,12 @@
 //!   report.md, *.png               the verdict against the paper and the baselines
 //! ```
 
-use crate::ppo::{Adam, Net, PpoConfig, RunningMeanStd, Trainer, UpdateStats};
+use crate::config::{RunConfig, TrainConfig};
+use crate::nn::{Adam, Net, RunningMeanStd};
+use crate::ppo::{Trainer, UpdateStats};
 use crate::tensorboard::EventWriter;
 use anyhow::{Context, Result};
-use cat_policies::io::write_atomic;
+use cat_env::io::write_atomic;
 use cat_policies::learned::{
     read_safetensors, resolve_checkpoint, safetensors_bytes, write_checkpoint_dir, NamedTensors,
 };
@@ -207,7 +209,7 @@ pub fn save_checkpoint(t: &Trainer, run_dir: &Path) -> Result<PathBuf> {
 pub fn resume(run_dir: &Path, threads: usize) -> Result<Trainer> {
     let ck = resolve_checkpoint(run_dir)?;
     let policy = LearnedPolicy::load(&ck)?;
-    let cfg: PpoConfig = serde_json::from_value(policy.meta.hyperparameters.clone())
+    let cfg: TrainConfig = serde_json::from_value(policy.meta.hyperparameters.clone())
         .with_context(|| format!("{}: hyperparameters are not this trainer's", ck.display()))?;
     let st = &policy.meta.trainer_state;
     let get = |k: &str| {
@@ -217,19 +219,19 @@ pub fn resume(run_dir: &Path, threads: usize) -> Result<Trainer> {
     let seed: u64 = serde_json::from_value(get("seed")?.clone())?;
     let num_envs: usize = serde_json::from_value(get("num_envs")?.clone())?;
     let reward: cat_env::reward::RewardConfig = serde_json::from_value(get("reward")?.clone())?;
-    let mut t = Trainer::with_reward(
-        cfg.clone(),
-        &policy.meta.preset,
-        policy.meta.model,
+    let run = RunConfig {
+        preset: policy.meta.preset,
+        model: policy.meta.model,
         reward,
-        num_envs,
-        threads,
+        envs: num_envs,
         seed,
-    )?;
+        train: cfg.clone(),
+    };
+    let mut t = Trainer::new(&run, threads)?;
     let tensors = read_safetensors(&ck.join("policy.safetensors"))?;
-    t.net = Net::from_tensors(&tensors, cfg.hidden)?;
+    t.net = Net::from_tensors(&tensors, cfg.ppo.hidden)?;
     let opt = read_safetensors(&ck.join("optimizer.safetensors"))?;
-    let mut adam = Adam::new(&t.net, cfg.adam_eps);
+    let mut adam = Adam::new(&t.net, cfg.ppo.adam_eps);
     for (i, name) in t.net.names.iter().enumerate() {
         for (kind, slot) in [("m", &mut adam.m[i]), ("v", &mut adam.v[i])] {
             let (shape, data) = opt.get(&format!("{kind}.{name}")).with_context(|| {

@@ -1,8 +1,9 @@
 //! The trainer: bit-for-bit determinism, checkpoints that resume, bad folders refused.
 
-use cat_env::RobotModel;
+use cat_env::Preset;
 use cat_policies::LearnedPolicy;
-use cat_train::ppo::{PpoConfig, Trainer};
+use cat_train::config::{PpoConfig, RunConfig, TrainConfig};
+use cat_train::ppo::Trainer;
 use cat_train::run::{resume, save_checkpoint};
 
 fn small() -> PpoConfig {
@@ -15,8 +16,23 @@ fn small() -> PpoConfig {
     }
 }
 
+/// A trainer of `ppo` on `preset` with 2 envs, reset from `seed`.
+fn trainer(ppo: PpoConfig, preset: Preset, threads: usize, seed: u64) -> Trainer {
+    let run = RunConfig {
+        preset,
+        seed,
+        envs: 2,
+        train: TrainConfig {
+            ppo,
+            ..TrainConfig::default()
+        },
+        ..RunConfig::paper()
+    };
+    Trainer::new(&run, threads).unwrap()
+}
+
 fn final_weights(threads: usize) -> Vec<u32> {
-    let mut t = Trainer::new(small(), "robust", RobotModel::paper(), 2, threads, 7).unwrap();
+    let mut t = trainer(small(), Preset::Robust, threads, 7);
     while t.update < t.num_updates() {
         t.iterate().unwrap();
     }
@@ -32,7 +48,7 @@ fn same_seed_and_envs_give_the_same_weights_whatever_the_thread_count() {
     let a = final_weights(1);
     let b = final_weights(2);
     assert_eq!(a, b);
-    let fresh = Trainer::new(small(), "robust", RobotModel::paper(), 2, 1, 7).unwrap();
+    let fresh = trainer(small(), Preset::Robust, 1, 7);
     let init: Vec<u32> = fresh
         .policy()
         .unwrap()
@@ -46,7 +62,7 @@ fn same_seed_and_envs_give_the_same_weights_whatever_the_thread_count() {
 #[test]
 fn a_checkpoint_resumes_with_its_optimiser_state() {
     let dir = tempfile::tempdir().unwrap();
-    let mut t = Trainer::new(small(), "paper", RobotModel::paper(), 2, 1, 3).unwrap();
+    let mut t = trainer(small(), Preset::Paper, 1, 3);
     t.iterate().unwrap();
     t.iterate().unwrap();
     save_checkpoint(&t, dir.path()).unwrap();
@@ -97,7 +113,7 @@ fn mean_action_after(bound_coef: f64, bias: f32, updates: usize) -> Vec<f32> {
         bound_coef,
         ..small()
     };
-    let mut t = Trainer::new(cfg, "paper", RobotModel::paper(), 2, 1, 11).unwrap();
+    let mut t = trainer(cfg, Preset::Paper, 1, 11);
     let i = t
         .net
         .names
@@ -110,10 +126,11 @@ fn mean_action_after(bound_coef: f64, bias: f32, updates: usize) -> Vec<f32> {
         t.iterate().unwrap();
     }
     let p = t.policy().unwrap();
-    let r = t.collect().unwrap();
-    let rows = r.obs.len() / cat_env::cat_env::OBS_DIM;
+    let now = t.env_config_now();
+    let r = t.collect(&now).unwrap();
+    let rows = r.obs.len() / cat_env::OBS_DIM;
     let mut mean = vec![0.0; 5];
-    for z in r.obs.chunks_exact(cat_env::cat_env::OBS_DIM) {
+    for z in r.obs.chunks_exact(cat_env::OBS_DIM) {
         for (m, a) in mean.iter_mut().zip(p.actor.forward(z)) {
             *m += a / rows as f32;
         }
@@ -145,14 +162,23 @@ fn the_bound_loss_brings_a_saturated_mean_back_into_range() {
 #[test]
 fn the_release_spread_curriculum_starts_at_the_exact_drop_and_widens_to_the_preset() {
     use cat_env::Randomization;
-    let cfg = PpoConfig {
-        spread_ramp: 0.5,
-        ..small()
+    let run = RunConfig {
+        preset: Preset::Robust,
+        seed: 3,
+        envs: 2,
+        train: TrainConfig {
+            ppo: small(),
+            curriculum: cat_train::config::Curriculum {
+                spread_ramp: 0.5,
+                ..Default::default()
+            },
+        },
+        ..RunConfig::paper()
     };
-    let mut t = Trainer::new(cfg, "robust", RobotModel::paper(), 2, 1, 3).unwrap();
+    let mut t = Trainer::new(&run, 1).unwrap();
     let mut seen = Vec::new();
     while t.update < t.num_updates() {
-        let (rollout, upd) = t.iterate().unwrap();
+        let (episodes, upd) = t.iterate().unwrap();
         let used = t.envs.envs()[0].config().randomization;
         assert_eq!(
             used,
@@ -160,21 +186,17 @@ fn the_release_spread_curriculum_starts_at_the_exact_drop_and_widens_to_the_pres
         );
         if upd.release_spread == 0.0 {
             // Every episode of the first rollout is MODEL.md's 2 m drop.
-            assert!(rollout
-                .episodes
+            let first = episodes[0].touchdown_s.unwrap();
+            assert!(episodes
                 .iter()
-                .all(|e| e.touchdown_s.is_none_or(|s| (s - rollout.episodes[0]
-                    .touchdown_s
-                    .unwrap())
-                .abs()
-                    < 0.03)));
+                .all(|e| e.touchdown_s.is_none_or(|s| (s - first).abs() < 0.03)));
         }
         seen.push(upd.release_spread);
     }
     // 4 updates, ramp over the first half: 0, 0.5, then the preset's.
     assert_eq!(seen, [0.0, 0.5, 1.0, 1.0]);
     // Without a ramp the preset's spread is used from the start.
-    let mut t = Trainer::new(small(), "robust", RobotModel::paper(), 2, 1, 3).unwrap();
+    let mut t = trainer(small(), Preset::Robust, 1, 3);
     assert_eq!(t.iterate().unwrap().1.release_spread, 1.0);
     assert_eq!(
         t.envs.envs()[0].config().randomization,
@@ -221,10 +243,13 @@ fn the_robust_preset_brings_its_recipe_and_the_command_line_still_wins() {
     assert_eq!(paper.hidden, [64, 64]);
     assert_eq!(
         paper.hyperparameters,
-        serde_json::to_value(PpoConfig {
-            total_steps: 256,
-            num_steps: 64,
-            ..PpoConfig::default()
+        serde_json::to_value(TrainConfig {
+            ppo: PpoConfig {
+                total_steps: 256,
+                num_steps: 64,
+                ..PpoConfig::default()
+            },
+            ..TrainConfig::default()
         })
         .unwrap()
     );

@@ -1,0 +1,174 @@
+//! # release: how each episode's release is drawn
+//!
+//! [`Randomization`] is the spread of the release (attitude, spin, drop
+//! height) and of the robot (masses, servo rate limits) around the model's
+//! exact drop (`docs/model.md`, Release). [`Randomization::PAPER`] is that
+//! drop itself; [`Randomization::ROBUST`] is the `robust` preset. Angles
+//! are about world axes: roll about x away from upside down, then pitch
+//! about y.
+
+use crate::cat_env::EnvError;
+use crate::flight::Release;
+use crate::model::RobotModel;
+use nalgebra::{UnitQuaternion, Vector3};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+/// A named release preset: the model's exact drop, or randomised releases.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum Preset {
+    /// The model's exact 2 m drop ([`Randomization::PAPER`]).
+    #[default]
+    Paper,
+    /// Randomised releases and robots ([`Randomization::ROBUST`]).
+    Robust,
+}
+
+impl Preset {
+    /// The preset's release spread.
+    pub fn randomization(self) -> Randomization {
+        match self {
+            Preset::Paper => Randomization::PAPER,
+            Preset::Robust => Randomization::ROBUST,
+        }
+    }
+
+    /// Its name, as the command lines and checkpoints spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Paper => "paper",
+            Preset::Robust => "robust",
+        }
+    }
+}
+
+impl std::fmt::Display for Preset {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Release randomisation: each spread is uniform; zero means exact.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Randomization {
+    /// Roll about world x away from upside down (180°), ± degrees.
+    pub roll_deg: f64,
+    /// Pitch about world y, ± degrees.
+    pub pitch_deg: f64,
+    /// Initial spin magnitude up to this, about a uniformly random axis, rad/s.
+    pub spin_rad_s: f64,
+    /// Centre-of-mass drop height range, m.
+    pub drop_height_m: [f64; 2],
+    /// Relative spread of every mass, ± fraction.
+    pub mass_spread: f64,
+    /// Relative spread of every servo rate limit, ± fraction.
+    pub servo_limit_spread: f64,
+}
+
+impl Randomization {
+    /// MODEL.md's exact release.
+    pub const PAPER: Randomization = Randomization {
+        roll_deg: 0.0,
+        pitch_deg: 0.0,
+        spin_rad_s: 0.0,
+        drop_height_m: [2.0, 2.0],
+        mass_spread: 0.0,
+        servo_limit_spread: 0.0,
+    };
+    /// Roll 180 ± 45°, pitch ± 20°, spin up to 1 rad/s, drop 1.2 to 3 m, masses ± 10 %.
+    pub const ROBUST: Randomization = Randomization {
+        roll_deg: 45.0,
+        pitch_deg: 20.0,
+        spin_rad_s: 1.0,
+        drop_height_m: [1.2, 3.0],
+        mass_spread: 0.1,
+        servo_limit_spread: 0.0,
+    };
+
+    /// The spread a fraction `s` of the way from `self` to `other`: every
+    /// spread and both drop-height bounds linearly (for curricula that widen
+    /// the releases from [`Randomization::PAPER`] to a preset). `s` is clamped
+    /// to [0, 1].
+    pub fn lerp(&self, other: &Randomization, s: f64) -> Randomization {
+        let s = s.clamp(0.0, 1.0);
+        let l = |a: f64, b: f64| a + s * (b - a);
+        Randomization {
+            roll_deg: l(self.roll_deg, other.roll_deg),
+            pitch_deg: l(self.pitch_deg, other.pitch_deg),
+            spin_rad_s: l(self.spin_rad_s, other.spin_rad_s),
+            drop_height_m: [
+                l(self.drop_height_m[0], other.drop_height_m[0]),
+                l(self.drop_height_m[1], other.drop_height_m[1]),
+            ],
+            mass_spread: l(self.mass_spread, other.mass_spread),
+            servo_limit_spread: l(self.servo_limit_spread, other.servo_limit_spread),
+        }
+    }
+
+    /// Why this spread cannot be sampled, if it cannot.
+    pub fn check(&self) -> Result<(), EnvError> {
+        let [h0, h1] = self.drop_height_m;
+        if h0 <= h1
+            && h0 > 0.0
+            && (0.0..1.0).contains(&self.mass_spread)
+            && (0.0..1.0).contains(&self.servo_limit_spread)
+            && self.spin_rad_s >= 0.0
+            && self.roll_deg >= 0.0
+            && self.pitch_deg >= 0.0
+        {
+            Ok(())
+        } else {
+            Err(EnvError::Config(format!("bad randomisation {self:?}")))
+        }
+    }
+
+    /// Draw a robot and a release from `base` (the nominal robot). Every
+    /// spread is uniform. The spin's axis is uniform on the sphere: a point
+    /// drawn uniformly in the unit ball (rejection from the cube), normalised.
+    pub fn sample(&self, base: &RobotModel, rng: &mut ChaCha8Rng) -> (RobotModel, Release) {
+        let r = *self;
+        let mut model = *base;
+        let spread = |v: &mut f64, s: f64, rng: &mut ChaCha8Rng| {
+            if s > 0.0 {
+                *v *= 1.0 + rng.random_range(-s..=s);
+            }
+        };
+        spread(&mut model.torso.mass_kg, r.mass_spread, rng);
+        spread(&mut model.legs.mass_kg, r.mass_spread, rng);
+        for v in model.servos.rate_limit_rad_s.iter_mut() {
+            spread(v, r.servo_limit_spread, rng);
+        }
+        let uniform = |a: f64, rng: &mut ChaCha8Rng| {
+            if a > 0.0 {
+                rng.random_range(-a..=a)
+            } else {
+                0.0
+            }
+        };
+        let roll = std::f64::consts::PI + uniform(r.roll_deg, rng).to_radians();
+        let pitch = uniform(r.pitch_deg, rng).to_radians();
+        let mut release = Release::paper();
+        release.attitude = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), pitch)
+            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), roll);
+        if r.spin_rad_s > 0.0 {
+            // Uniform direction, uniform magnitude.
+            let d = loop {
+                let v = Vector3::from_fn(|_, _| rng.random_range(-1.0..=1.0));
+                let n = v.norm();
+                if n > 1e-3 && n <= 1.0 {
+                    break v / n;
+                }
+            };
+            release.spin_rad_s = d * rng.random_range(0.0..=r.spin_rad_s);
+        }
+        let [h0, h1] = r.drop_height_m;
+        release.com_height_m = if h1 > h0 {
+            rng.random_range(h0..=h1)
+        } else {
+            h0
+        };
+        (model, release)
+    }
+}

@@ -1,0 +1,214 @@
+//! # spaces: the observation and action spec
+//!
+//! What the environment shows and takes, element by element: [`OBS_NAMES`]
+//! (each tagged `[sensor]` or `[privileged]`) and [`ACT_NAMES`], their
+//! [`Space`]s with bounds, the mirror symmetry's signs, and
+//! [`pack_observation`], which turns an [`ObservedState`] into the
+//! observation vector. Both simulators use it: the exact flight
+//! ([`crate::cat_env`]) and the rapier landing ([`crate::landing`]).
+//!
+//! Frames: "front half axes" are F's body axes (`docs/model.md`, Geometry);
+//! gravity directions are unit vectors; rates are rad/s.
+
+use crate::model::RobotModel;
+use nalgebra::Vector3;
+
+/// Length of an observation.
+pub const OBS_DIM: usize = 27;
+/// Observations 0..N_SENSOR_OBS come from the robot's own sensors.
+pub const N_SENSOR_OBS: usize = 19;
+/// Length of an action.
+pub const ACT_DIM: usize = 5;
+
+/// Every observation element, in order, with its unit, marked `[sensor]` or `[privileged]`.
+///
+/// The angular momentum (24..27) is what a spinning release leaves the robot
+/// to cancel: conserved in flight (so taken exactly from the release), and
+/// after touch-down the rapier robot's own. A real robot could estimate it
+/// from its gyroscope, encoders and mass model; it is privileged because the
+/// true masses vary from release to release.
+pub const OBS_NAMES: [&str; OBS_DIM] = [
+    "q2 fore-leg swing, rad [sensor]",
+    "q3 hind-leg swing, rad [sensor]",
+    "sin q5 front twist [sensor]",
+    "cos q5 front twist [sensor]",
+    "q7 waist bend, rad [sensor]",
+    "sin q9 back twist [sensor]",
+    "cos q9 back twist [sensor]",
+    "q2 rate, rad/s [sensor]",
+    "q3 rate, rad/s [sensor]",
+    "q5 rate, rad/s [sensor]",
+    "q7 rate, rad/s [sensor]",
+    "q9 rate, rad/s [sensor]",
+    "gyro x, front half axes, rad/s [sensor]",
+    "gyro y, front half axes, rad/s [sensor]",
+    "gyro z, front half axes, rad/s [sensor]",
+    "gravity direction x, front half axes [sensor]",
+    "gravity direction y, front half axes [sensor]",
+    "gravity direction z, front half axes [sensor]",
+    "time since release, s [sensor]",
+    "centre of mass height above ground, m [privileged]",
+    "centre of mass vertical velocity, m/s [privileged]",
+    "gravity direction x, back half axes [privileged]",
+    "gravity direction y, back half axes [privileged]",
+    "gravity direction z, back half axes [privileged]",
+    "angular momentum about the centre of mass x, front half axes, kg m²/s [privileged]",
+    "angular momentum about the centre of mass y, front half axes, kg m²/s [privileged]",
+    "angular momentum about the centre of mass z, front half axes, kg m²/s [privileged]",
+];
+
+/// The robot's mirror symmetry (through S's x-z plane: world y, the twists
+/// q5 and q9 and their rates reversed) acting on an observation: element i of
+/// the mirrored state's observation is `MIRROR_OBS_SIGN[i]` times element i of
+/// this one's. Polar vectors in a half's axes (gravity) flip their y, axial
+/// ones (the gyro) their x and z. Tested as an exact symmetry of the dynamics
+/// (`tests/env_api.rs`). Trainers use it to augment their data.
+pub const MIRROR_OBS_SIGN: [f32; OBS_DIM] = [
+    1.0, 1.0, -1.0, 1.0, 1.0, -1.0, 1.0, // q2, q3, sin q5, cos q5, q7, sin q9, cos q9
+    1.0, 1.0, -1.0, 1.0, -1.0, // joint rates
+    -1.0, 1.0, -1.0, // gyro
+    1.0, -1.0, 1.0, // gravity, front axes
+    1.0, 1.0, 1.0, // time, height, vertical velocity
+    1.0, -1.0, 1.0, // gravity, back axes
+    -1.0, 1.0, -1.0, // angular momentum (axial), front axes
+];
+
+/// The mirror symmetry acting on an action: the twist rates reversed.
+pub const MIRROR_ACT_SIGN: [f32; ACT_DIM] = [1.0, 1.0, -1.0, 1.0, -1.0];
+
+/// Names of the action elements.
+pub const ACT_NAMES: [&str; ACT_DIM] = [
+    "servo 2 rate (fore legs), rad/s",
+    "servo 3 rate (hind legs), rad/s",
+    "servo 5 rate (front twist), rad/s",
+    "servo 7 rate (waist bend), rad/s",
+    "servo 9 rate (back twist), rad/s",
+];
+
+/// A box space: bounds per element (infinite where unbounded), and names.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Space {
+    pub low: Vec<f32>,
+    pub high: Vec<f32>,
+    pub names: Vec<&'static str>,
+}
+
+impl Space {
+    pub fn shape(&self) -> [usize; 1] {
+        [self.low.len()]
+    }
+    /// Whether `x` lies in the box.
+    pub fn contains(&self, x: &[f32]) -> bool {
+        x.len() == self.low.len()
+            && x.iter()
+                .zip(self.low.iter().zip(&self.high))
+                .all(|(v, (l, h))| *v >= *l && *v <= *h)
+    }
+}
+
+/// What an observation is made of, whichever simulator holds the state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObservedState {
+    /// q2, q3, q5, q7, q9, rad.
+    pub joint_angles: [f64; 5],
+    /// Their rates, rad/s.
+    pub joint_rates: [f64; 5],
+    /// The front half's angular velocity in its own axes, rad/s.
+    pub front_gyro: Vector3<f64>,
+    /// Unit gravity direction in the front half's axes.
+    pub front_gravity: Vector3<f64>,
+    /// Unit gravity direction in the back half's axes.
+    pub back_gravity: Vector3<f64>,
+    /// Time since release, s.
+    pub time_s: f64,
+    pub com_height_m: f64,
+    pub com_vertical_velocity_m_s: f64,
+    /// Angular momentum about the centre of mass in the front half's axes, kg m²/s.
+    pub front_angular_momentum: Vector3<f64>,
+}
+
+/// The observation vector of [`OBS_NAMES`].
+pub fn pack_observation(s: &ObservedState) -> [f32; OBS_DIM] {
+    let (q, qd, gyro) = (s.joint_angles, s.joint_rates, s.front_gyro);
+    let (g_f, g_b, l_f) = (s.front_gravity, s.back_gravity, s.front_angular_momentum);
+    let unit = |v: f64| v.clamp(-1.0, 1.0) as f32;
+    [
+        q[0] as f32,
+        q[1] as f32,
+        unit(q[2].sin()),
+        unit(q[2].cos()),
+        q[3] as f32,
+        unit(q[4].sin()),
+        unit(q[4].cos()),
+        qd[0] as f32,
+        qd[1] as f32,
+        qd[2] as f32,
+        qd[3] as f32,
+        qd[4] as f32,
+        gyro.x as f32,
+        gyro.y as f32,
+        gyro.z as f32,
+        unit(g_f.x),
+        unit(g_f.y),
+        unit(g_f.z),
+        s.time_s as f32,
+        s.com_height_m as f32,
+        s.com_vertical_velocity_m_s as f32,
+        unit(g_b.x),
+        unit(g_b.y),
+        unit(g_b.z),
+        l_f.x as f32,
+        l_f.y as f32,
+        l_f.z as f32,
+    ]
+}
+
+/// The observation space of a robot `model` whose servo rate limits vary by
+/// up to ± `servo_limit_spread`, whose episodes last at most `t_max_s`, and
+/// (`with_landing`) go on through a rapier landing, where an impact can force
+/// the joints past their servo's rate and (rapier's soft) joint limits, so
+/// those bounds are open.
+pub fn observation_space(
+    model: &RobotModel,
+    servo_limit_spread: f64,
+    with_landing: bool,
+    t_max_s: f32,
+) -> Space {
+    let t_max = t_max_s;
+    let inf = f32::INFINITY;
+    let lim = model
+        .joint_rate_limits()
+        .map(|v| v as f32 * (1.0 + servo_limit_spread as f32));
+    let [l, u] = model.limits.leg_swing_rad.map(|v| v as f32);
+    let [wl, wu] = model.limits.waist_bend_rad.map(|v| v as f32);
+    // An impact can force joints past their servo's rate and (rapier's soft)
+    // joint limits: with a landing phase those bounds are open.
+    let (lim, [l, u], [wl, wu]) = match with_landing {
+        false => (lim, [l, u], [wl, wu]),
+        true => ([inf; 5], [-inf, inf], [-inf, inf]),
+    };
+    // Fixed-size arrays, in OBS_NAMES' order, so a bound cannot go missing.
+    #[rustfmt::skip]
+    let low: [f32; OBS_DIM] = [
+        l, l, -1.0, -1.0, wl, -1.0, -1.0, // joints
+        -lim[0], -lim[1], -lim[2], -lim[3], -lim[4], // joint rates
+        -inf, -inf, -inf, -1.0, -1.0, -1.0, // gyro, front gravity
+        0.0, 0.0, -inf, // time, height, vertical velocity
+        -1.0, -1.0, -1.0, // back gravity
+        -inf, -inf, -inf, // angular momentum
+    ];
+    #[rustfmt::skip]
+    let high: [f32; OBS_DIM] = [
+        u, u, 1.0, 1.0, wu, 1.0, 1.0,
+        lim[0], lim[1], lim[2], lim[3], lim[4],
+        inf, inf, inf, 1.0, 1.0, 1.0,
+        t_max, inf, inf,
+        1.0, 1.0, 1.0,
+        inf, inf, inf,
+    ];
+    Space {
+        low: low.to_vec(),
+        high: high.to_vec(),
+        names: OBS_NAMES.to_vec(),
+    }
+}

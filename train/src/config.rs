@@ -1,0 +1,279 @@
+//! The training config: PPO's hyperparameters ([`PpoConfig`]), the reward
+//! curriculum ([`Curriculum`]), and the presets' recipes as typed
+//! constructors ([`RunConfig::paper`], [`RunConfig::robust`]). Every field
+//! has its default and a one-line reason; `train --help` lists them.
+
+use cat_env::{EnvConfig, Preset, Randomization, RewardConfig, RobotModel};
+use serde::{Deserialize, Serialize};
+
+/// PPO's hyperparameters, their defaults, and why.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, clap::Args)]
+pub struct PpoConfig {
+    /// Environment steps in all. 600k: enough for the `paper` preset to land within 1°.
+    #[arg(long, default_value_t = 600_000)]
+    pub total_steps: u64,
+    /// Control steps per environment per rollout. 256: about 8 whole episodes (~31 steps) per env.
+    #[arg(long, default_value_t = 256)]
+    pub num_steps: usize,
+    /// Adam learning rate (annealed). 2e-3: with CleanRL's 3e-4 the policy kept
+    /// the fast twist it found first, at 3.4 to 4.8 J; this one spreads the
+    /// motion over the whole fall, at about 0.5 J (docs/training.md).
+    #[arg(long, default_value_t = 2e-3)]
+    pub learning_rate: f64,
+    /// Anneal the learning rate linearly to 0. Stabilises the last updates.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    pub anneal_lr: bool,
+    /// Discount. 0.995: episodes are ~31 steps and the reward comes at touch-down.
+    #[arg(long, default_value_t = 0.995)]
+    pub gamma: f64,
+    /// GAE λ. 0.95: CleanRL's default.
+    #[arg(long, default_value_t = 0.95)]
+    pub gae_lambda: f64,
+    /// Minibatches per epoch. 4: minibatches of 128 keep candle's per-op cost small.
+    #[arg(long, default_value_t = 4)]
+    pub num_minibatches: usize,
+    /// Epochs over each rollout. 10: CleanRL's default.
+    #[arg(long, default_value_t = 10)]
+    pub update_epochs: usize,
+    /// Surrogate clipping. 0.2: the PPO paper's.
+    #[arg(long, default_value_t = 0.2)]
+    pub clip_coef: f64,
+    /// Entropy bonus. 0: the Gaussian's std is learned; the target is a precise landing.
+    #[arg(long, default_value_t = 0.0)]
+    pub ent_coef: f64,
+    /// Weight of the bound loss, Σ over servos of the squared excess of the mean
+    /// action beyond ±1 (rl_games' `bounds_loss_coef`). A mean far past the
+    /// clip makes every sample the same clipped action, so exploration of that
+    /// servo stops (legs left pinned at their limit). 0: off.
+    #[arg(long, default_value_t = 0.0)]
+    #[serde(default)]
+    pub bound_coef: f64,
+    /// Value loss weight. 0.5: CleanRL's default.
+    #[arg(long, default_value_t = 0.5)]
+    pub vf_coef: f64,
+    /// Global gradient-norm bound. 0.5: CleanRL's default.
+    #[arg(long, default_value_t = 0.5)]
+    pub max_grad_norm: f64,
+    /// Stop an update's epochs early past this approximate KL (0: never).
+    #[arg(long, default_value_t = 0.0)]
+    pub target_kl: f64,
+    /// Width of each of the two hidden layers. 64: CleanRL's default.
+    #[arg(long, default_value_t = 64)]
+    pub hidden: usize,
+    /// Initial log-std of the Gaussian. −1: explores ±37 % of the servo range at
+    /// first; at −0.5 (±60 %) the legs flail, and some runs kept a costly leg swing.
+    #[arg(long, default_value_t = -1.0, allow_negative_numbers = true)]
+    pub init_log_std: f64,
+    /// Clip of normalised observations and scaled rewards. 10: CleanRL's wrappers'.
+    #[arg(long, default_value_t = 10.0)]
+    pub obs_clip: f64,
+    /// Adam ε. 1e-5: CleanRL's.
+    #[arg(long, default_value_t = 1e-5)]
+    pub adam_eps: f64,
+}
+
+/// How the reward weights and the release spread change over training:
+/// each weight moves linearly from its start to its end value.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, clap::Args)]
+pub struct Curriculum {
+    /// Energy weight (reward per J) at the start of training. 1: light enough that
+    /// an upright, landing-ready landing is found before work is squeezed out.
+    #[arg(long, default_value_t = 1.0)]
+    pub energy_weight_start: f64,
+    /// Energy weight at the end, reached linearly. 2.5: see the reward's `energy_per_j`.
+    #[arg(long, default_value_t = 2.5)]
+    pub energy_weight_end: f64,
+    /// Landing-ready weight at the start of training. 10: the reward's `ready`.
+    #[arg(long, default_value_t = 10.0)]
+    #[serde(default = "reward_ready")]
+    pub ready_weight_start: f64,
+    /// Landing-ready weight at the end, reached linearly. 10: the reward's `ready`.
+    #[arg(long, default_value_t = 10.0)]
+    #[serde(default = "reward_ready")]
+    pub ready_weight_end: f64,
+    /// Fraction of training over which the landing-ready weight ramps from start
+    /// to end (then holds).
+    #[arg(long, default_value_t = 1.0)]
+    #[serde(default = "one")]
+    pub ready_ramp: f64,
+    /// Fraction of training over which the release spread widens linearly from
+    /// MODEL.md's exact drop to the preset's (then holds). 0: the preset's
+    /// spread from the first update.
+    #[arg(long, default_value_t = 0.0)]
+    #[serde(default)]
+    pub spread_ramp: f64,
+}
+
+/// Everything a checkpoint records as its hyperparameters: PPO's and the
+/// curriculum's, flat (the layout of `checkpoint.json`'s `hyperparameters`).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, clap::Args)]
+pub struct TrainConfig {
+    #[command(flatten)]
+    #[serde(flatten)]
+    pub ppo: PpoConfig,
+    #[command(flatten)]
+    #[serde(flatten)]
+    pub curriculum: Curriculum,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// Checkpoints written before the readiness curriculum had the reward's weight.
+fn reward_ready() -> f64 {
+    RewardConfig::default().ready
+}
+
+impl Default for TrainConfig {
+    /// The defaults declared on the fields (one place for each value).
+    fn default() -> Self {
+        #[derive(clap::Parser)]
+        struct Defaults {
+            #[command(flatten)]
+            cfg: TrainConfig,
+        }
+        <Defaults as clap::Parser>::parse_from(["train"]).cfg
+    }
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        TrainConfig::default().ppo
+    }
+}
+
+impl Default for Curriculum {
+    fn default() -> Self {
+        TrainConfig::default().curriculum
+    }
+}
+
+impl PpoConfig {
+    /// Updates in a run of `n_envs` environments.
+    pub fn num_updates(&self, n_envs: usize) -> u64 {
+        self.total_steps.div_ceil((n_envs * self.num_steps) as u64)
+    }
+}
+
+/// The curricula: each weight at update `update` of `updates`.
+impl Curriculum {
+    /// A weight going linearly from `start` to `end` over the first `over`
+    /// fraction of the updates, then holding.
+    fn ramp(start: f64, end: f64, over: f64, update: u64, updates: u64) -> f64 {
+        let ramp = updates.max(1) as f64 * over.max(1e-9);
+        let frac = (update as f64 / ramp).min(1.0);
+        start + frac * (end - start)
+    }
+
+    /// The energy weight, reward per J.
+    pub fn energy_weight_at(&self, update: u64, updates: u64) -> f64 {
+        let (start, end) = (self.energy_weight_start, self.energy_weight_end);
+        Self::ramp(start, end, 1.0, update, updates)
+    }
+
+    /// The landing-ready weight.
+    pub fn ready_weight_at(&self, update: u64, updates: u64) -> f64 {
+        let (start, end) = (self.ready_weight_start, self.ready_weight_end);
+        Self::ramp(start, end, self.ready_ramp, update, updates)
+    }
+
+    /// How far the release spread has widened, 0 (the model's exact drop) to 1 (the preset's).
+    pub fn spread_at(&self, update: u64, updates: u64) -> f64 {
+        if self.spread_ramp <= 0.0 {
+            1.0
+        } else {
+            Self::ramp(0.0, 1.0, self.spread_ramp, update, updates)
+        }
+    }
+
+    /// `base` (a preset's env config) with the curriculum's reward weights
+    /// and release spread at `update` of `updates`.
+    pub fn env_config_at(&self, base: &EnvConfig, update: u64, updates: u64) -> EnvConfig {
+        let mut cfg = *base;
+        cfg.reward.energy_per_j = self.energy_weight_at(update, updates);
+        cfg.reward.ready = self.ready_weight_at(update, updates);
+        let spread = self.spread_at(update, updates);
+        cfg.randomization = Randomization::PAPER.lerp(&base.randomization, spread);
+        cfg
+    }
+}
+
+/// A whole training run's config: what a preset's recipe fixes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunConfig {
+    pub preset: Preset,
+    pub model: RobotModel,
+    /// The reward's base weights (the curriculum moves the energy and
+    /// landing-ready weights from there).
+    pub reward: RewardConfig,
+    /// Parallel environments.
+    pub envs: usize,
+    /// With the same `envs`, the same final weights bit for bit.
+    pub seed: u64,
+    pub train: TrainConfig,
+}
+
+impl RunConfig {
+    /// The `paper` preset: the model's exact drop, every default as declared.
+    pub fn paper() -> Self {
+        RunConfig {
+            preset: Preset::Paper,
+            model: RobotModel::paper(),
+            reward: RewardConfig::default(),
+            envs: 2,
+            seed: 1,
+            train: TrainConfig::default(),
+        }
+    }
+
+    /// The `robust` preset's recipe: the values whose `paper` defaults do not
+    /// suit randomised releases (`docs/training.md` has the runs behind each).
+    pub fn robust() -> Self {
+        let base = RunConfig::paper();
+        let mut train = base.train.clone();
+        let (ppo, cur) = (&mut train.ppo, &mut train.curriculum);
+        // With 5 epochs, 12M steps take the wall time of 6M with 10, and
+        // reached 74.2 % success against 46.6 %.
+        ppo.total_steps = 12_000_000;
+        ppo.update_epochs = 5;
+        ppo.learning_rate = 1e-3;
+        // Keeps the twist means inside the clip, where a change in them shows.
+        ppo.bound_coef = 0.01;
+        // 64-64 cannot hold one flip for every release.
+        ppo.hidden = 128;
+        // Energy at 2.5/J outweighs 20° to 30° of tilt: cheap but not upright.
+        // Starting at 0.25/J lets the policy find the costlier motions that
+        // cancel a spin before energy is squeezed out (seed 1: 85.1 % against 60.0 %).
+        cur.energy_weight_start = 0.25;
+        cur.energy_weight_end = 1.0;
+        RunConfig {
+            preset: Preset::Robust,
+            // Some credit out to 30° of tilt, where most robust landings start.
+            reward: RewardConfig {
+                precise_scale_deg: 10.0,
+                ..base.reward
+            },
+            // Rollouts of 4096 steps: the gradient must average over many releases.
+            envs: 16,
+            train,
+            ..base
+        }
+    }
+
+    /// The recipe of `preset`.
+    pub fn of(preset: Preset) -> Self {
+        match preset {
+            Preset::Paper => Self::paper(),
+            Preset::Robust => Self::robust(),
+        }
+    }
+
+    /// The environment config of the run's preset, before any curriculum.
+    pub fn env_config(&self) -> EnvConfig {
+        EnvConfig {
+            reward: self.reward,
+            ..EnvConfig::for_preset(self.preset, self.model, cat_env::ActionMode::Normalized)
+        }
+    }
+}

@@ -1,0 +1,339 @@
+//! The network pieces PPO needs, beside the algorithm: running
+//! normalisation, orthogonal init, the two MLPs as candle variables, and Adam.
+//!
+//! Written here rather than taken from candle-nn, each for a measured reason:
+//! * Adam runs on the host over flat slices, with moments we own (candle-nn's
+//!   are private, so they could not be checkpointed), and at these sizes a
+//!   dozen candle ops per parameter cost more than the arithmetic;
+//! * tanh is 2σ(2x) − 1, equal to 1e-7 and 3.5–4× faster than candle's;
+//! * orthogonal init (CleanRL's `layer_init`) is not in candle-nn;
+//! * [`RunningMeanStd`] is Gymnasium's normalisation wrappers' statistic.
+
+use anyhow::Result;
+use candle_core::{Device, Tensor, Var};
+use cat_env::{ACT_DIM, OBS_DIM};
+use cat_policies::learned::NamedTensors;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+/// Running mean and variance (Chan et al.), as Gymnasium's normalisation wrappers keep them.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct RunningMeanStd {
+    pub mean: Vec<f64>,
+    pub var: Vec<f64>,
+    pub count: f64,
+}
+
+impl RunningMeanStd {
+    pub fn new(n: usize) -> Self {
+        RunningMeanStd {
+            mean: vec![0.0; n],
+            var: vec![1.0; n],
+            count: 1e-4,
+        }
+    }
+    /// Update with a batch of rows of width `mean.len()`.
+    pub fn update(&mut self, batch: &[f32]) {
+        let n = self.mean.len();
+        let rows = batch.len() / n;
+        if rows == 0 {
+            return;
+        }
+        for i in 0..n {
+            let col = (0..rows).map(|r| batch[r * n + i] as f64);
+            let bm = col.clone().sum::<f64>() / rows as f64;
+            let bv = col.map(|x| (x - bm) * (x - bm)).sum::<f64>() / rows as f64;
+            let tot = self.count + rows as f64;
+            let delta = bm - self.mean[i];
+            let m2 = self.var[i] * self.count
+                + bv * rows as f64
+                + delta * delta * self.count * rows as f64 / tot;
+            self.mean[i] += delta * rows as f64 / tot;
+            self.var[i] = m2 / tot;
+        }
+        self.count += rows as f64;
+    }
+}
+
+/// The networks as candle variables, in one fixed (sorted by name) order:
+/// the order of the gradient norm's sum and of Adam's moments.
+pub struct Net {
+    pub names: Vec<String>,
+    pub vars: Vec<Var>,
+    pub hidden: usize,
+    /// Indices into `vars` of each layer's (weight, bias), input layer first.
+    actor: [(usize, usize); 3],
+    critic: [(usize, usize); 3],
+    log_std: usize,
+}
+
+/// Orthogonal matrix (rows × cols) scaled by `gain`, from a seeded Gaussian (QR).
+pub fn orthogonal(rows: usize, cols: usize, gain: f64, rng: &mut ChaCha8Rng) -> Vec<f32> {
+    use cat_env::nalgebra::DMatrix;
+    let (r, c) = (rows.max(cols), rows.min(cols));
+    let a = DMatrix::<f64>::from_fn(r, c, |_, _| StandardNormal.sample(rng));
+    let qr = a.qr();
+    let (mut q, rr) = (qr.q(), qr.r());
+    for j in 0..c {
+        if rr[(j, j)] < 0.0 {
+            q.column_mut(j).neg_mut();
+        }
+    }
+    let m = if rows >= cols { q } else { q.transpose() };
+    (0..rows)
+        .flat_map(|i| (0..cols).map(move |j| (i, j)))
+        .map(|(i, j)| (gain * m[(i, j)]) as f32)
+        .collect()
+}
+
+impl Net {
+    /// Fresh networks: orthogonal weights (gain √2 hidden, 0.01 actor head, 1 critic head), zero biases.
+    pub fn new(hidden: usize, init_log_std: f64, rng: &mut ChaCha8Rng) -> Result<Self> {
+        let h = hidden;
+        let mut t: NamedTensors = NamedTensors::new();
+        for (prefix, out, head_gain) in [("actor", ACT_DIM, 0.01), ("critic", 1, 1.0)] {
+            let dims = [
+                (OBS_DIM, h, 2f64.sqrt()),
+                (h, h, 2f64.sqrt()),
+                (h, out, head_gain),
+            ];
+            for (k, (i, o, g)) in dims.into_iter().enumerate() {
+                t.insert(
+                    format!("{prefix}.{k}.weight"),
+                    (vec![o, i], orthogonal(o, i, g, rng)),
+                );
+                t.insert(format!("{prefix}.{k}.bias"), (vec![o], vec![0.0; o]));
+            }
+        }
+        t.insert(
+            "actor.log_std".into(),
+            (vec![ACT_DIM], vec![init_log_std as f32; ACT_DIM]),
+        );
+        Self::from_tensors(&t, h)
+    }
+
+    pub fn from_tensors(t: &NamedTensors, hidden: usize) -> Result<Self> {
+        let mut names = Vec::new();
+        let mut vars = Vec::new();
+        for (name, (shape, data)) in t {
+            names.push(name.clone());
+            vars.push(Var::from_tensor(&Tensor::from_vec(
+                data.clone(),
+                shape.as_slice(),
+                &Device::Cpu,
+            )?)?);
+        }
+        let index = |name: &str| {
+            names
+                .binary_search_by(|n: &String| n.as_str().cmp(name))
+                .map_err(|_| anyhow::anyhow!("the network has no parameter `{name}`"))
+        };
+        let layers = |prefix: &str| -> Result<[(usize, usize); 3]> {
+            let layer = |k: usize| -> Result<(usize, usize)> {
+                Ok((
+                    index(&format!("{prefix}.{k}.weight"))?,
+                    index(&format!("{prefix}.{k}.bias"))?,
+                ))
+            };
+            Ok([layer(0)?, layer(1)?, layer(2)?])
+        };
+        let (actor, critic, log_std) =
+            (layers("actor")?, layers("critic")?, index("actor.log_std")?);
+        Ok(Net {
+            names,
+            vars,
+            hidden,
+            actor,
+            critic,
+            log_std,
+        })
+    }
+
+    /// tanh as 2σ(2x) − 1: equal to 1e-7 and 3.5–4× faster than candle's scalar tanh.
+    pub fn tanh(x: &Tensor) -> Result<Tensor> {
+        Ok(candle_nn::ops::sigmoid(&x.affine(2.0, 0.0)?)?.affine(2.0, -1.0)?)
+    }
+
+    /// A 3-layer MLP, tanh between the layers.
+    fn mlp(&self, layers: &[(usize, usize); 3], x: &Tensor) -> Result<Tensor> {
+        let mut h = x.clone();
+        for (k, &(w, b)) in layers.iter().enumerate() {
+            let (w, b) = (self.vars[w].as_tensor(), self.vars[b].as_tensor());
+            h = h.matmul(&w.t()?)?.broadcast_add(b)?;
+            if k < 2 {
+                h = Self::tanh(&h)?;
+            }
+        }
+        Ok(h)
+    }
+
+    /// The actor's mean action for a batch of normalised observations (rows × OBS_DIM).
+    pub fn actor_mean(&self, obs: &Tensor) -> Result<Tensor> {
+        self.mlp(&self.actor, obs)
+    }
+
+    /// The critic's value for a batch of normalised observations (rows × 1).
+    pub fn value(&self, obs: &Tensor) -> Result<Tensor> {
+        self.mlp(&self.critic, obs)
+    }
+
+    /// The Gaussian's log-std, one per action element.
+    pub fn log_std(&self) -> &Tensor {
+        self.vars[self.log_std].as_tensor()
+    }
+
+    /// Named f32 tensors (the layout of `policy.safetensors`).
+    pub fn tensors(&self) -> Result<NamedTensors> {
+        let mut t = NamedTensors::new();
+        for (n, v) in self.names.iter().zip(&self.vars) {
+            let x = v.as_tensor();
+            t.insert(
+                n.clone(),
+                (x.dims().to_vec(), x.flatten_all()?.to_vec1::<f32>()?),
+            );
+        }
+        Ok(t)
+    }
+}
+
+/// Adam whose moments we own (candle-nn's are private), so they can be
+/// checkpointed. It runs on the host, over flat f32 slices: at these sizes a
+/// dozen candle ops per parameter tensor cost more than the arithmetic.
+pub struct Adam {
+    /// First and second moments, one flat vector per parameter (the net's order).
+    pub m: Vec<Vec<f32>>,
+    pub v: Vec<Vec<f32>>,
+    pub step: u64,
+    pub eps: f64,
+}
+
+impl Adam {
+    const BETA1: f64 = 0.9;
+    const BETA2: f64 = 0.999;
+
+    pub fn new(net: &Net, eps: f64) -> Self {
+        let zeros: Vec<Vec<f32>> = net
+            .vars
+            .iter()
+            .map(|v| vec![0.0; v.as_tensor().elem_count()])
+            .collect();
+        Adam {
+            m: zeros.clone(),
+            v: zeros,
+            step: 0,
+            eps,
+        }
+    }
+
+    /// One step with gradients `grads` (flat, already clipped), learning rate `lr`.
+    pub fn step(&mut self, net: &Net, grads: &[Vec<f32>], lr: f64) -> Result<()> {
+        self.step += 1;
+        let (b1, b2) = (Self::BETA1 as f32, Self::BETA2 as f32);
+        let bc1 = (1.0 - Self::BETA1.powi(self.step as i32)) as f32;
+        let bc2 = (1.0 - Self::BETA2.powi(self.step as i32)) as f32;
+        let (eps, lr) = (self.eps as f32, lr as f32);
+        for (i, (var, g)) in net.vars.iter().zip(grads).enumerate() {
+            let x = var.as_tensor();
+            let mut w = x.flatten_all()?.to_vec1::<f32>()?;
+            let (m, v) = (&mut self.m[i], &mut self.v[i]);
+            for k in 0..w.len() {
+                m[k] = b1 * m[k] + (1.0 - b1) * g[k];
+                v[k] = b2 * v[k] + (1.0 - b2) * g[k] * g[k];
+                w[k] -= lr * (m[k] / bc1) / ((v[k] / bc2).sqrt() + eps);
+            }
+            var.set(&Tensor::from_vec(w, x.dims(), &Device::Cpu)?)?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn running_mean_std_equals_the_two_pass_statistics_of_all_it_saw() {
+        let rows: Vec<f32> = (0..60)
+            .map(|k| ((k * 37 % 11) as f32 - 4.0) * 0.7)
+            .collect();
+        let mut rms = RunningMeanStd::new(3);
+        for batch in rows.chunks(3 * 4) {
+            rms.update(batch);
+        }
+        for i in 0..3 {
+            let col: Vec<f64> = rows.iter().skip(i).step_by(3).map(|x| *x as f64).collect();
+            let n = col.len() as f64;
+            let mean = col.iter().sum::<f64>() / n;
+            let var = col.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+            // The prior (count 1e-4 at mean 0, var 1) weighs 1e-4 / 20.
+            assert!(
+                (rms.mean[i] - mean).abs() < 1e-4,
+                "{} vs {mean}",
+                rms.mean[i]
+            );
+            assert!(
+                (rms.var[i] - var).abs() < 1e-4 * (1.0 + var),
+                "{} vs {var}",
+                rms.var[i]
+            );
+        }
+        assert!((rms.count - (20.0 + 1e-4)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn adam_takes_the_steps_worked_by_hand() {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let net = Net::new(2, -1.0, &mut rng).unwrap();
+        let mut adam = Adam::new(&net, 1e-5);
+        let w0 = net.tensors().unwrap();
+        let lr = 0.01;
+        let grads_of = |g: f32| -> Vec<Vec<f32>> {
+            net.vars
+                .iter()
+                .map(|v| vec![g; v.as_tensor().elem_count()])
+                .collect()
+        };
+        let (g1, g2) = (0.5f64, -2.0f64);
+        adam.step(&net, &grads_of(g1 as f32), lr).unwrap();
+        adam.step(&net, &grads_of(g2 as f32), lr).unwrap();
+        // By hand: m_t = β1 m + (1 − β1) g, v_t = β2 v + (1 − β2) g², and
+        // w −= lr m̂ / (√v̂ + ε) with the bias corrections 1 − β^t.
+        let (b1, b2, eps) = (0.9f64, 0.999f64, 1e-5);
+        let (m1, v1) = ((1.0 - b1) * g1, (1.0 - b2) * g1 * g1);
+        let d1 = lr * (m1 / (1.0 - b1)) / ((v1 / (1.0 - b2)).sqrt() + eps);
+        let (m2, v2) = (b1 * m1 + (1.0 - b1) * g2, b2 * v1 + (1.0 - b2) * g2 * g2);
+        let d2 = lr * (m2 / (1.0 - b1 * b1)) / ((v2 / (1.0 - b2 * b2)).sqrt() + eps);
+        let w2 = net.tensors().unwrap();
+        for (name, (_, before)) in &w0 {
+            let after = &w2[name].1;
+            for (a, b) in after.iter().zip(before) {
+                let want = *b as f64 - d1 - d2;
+                assert!((*a as f64 - want).abs() < 1e-6, "{name}: {a} vs {want}");
+            }
+        }
+        assert_eq!(adam.step, 2);
+    }
+
+    #[test]
+    fn the_sigmoid_tanh_is_tanh_and_the_init_is_orthogonal() {
+        let x: Vec<f32> = (-40..=40).map(|k| k as f32 * 0.2).collect();
+        let t = Tensor::from_vec(x.clone(), x.len(), &Device::Cpu).unwrap();
+        let y = Net::tanh(&t).unwrap().to_vec1::<f32>().unwrap();
+        for (a, b) in x.iter().zip(y) {
+            assert!((a.tanh() - b).abs() < 2e-7, "tanh({a}) = {b}");
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let (rows, cols, gain) = (4, 7, 2.0);
+        let w = orthogonal(rows, cols, gain, &mut rng);
+        // Rows orthonormal, times the gain.
+        for i in 0..rows {
+            for k in 0..rows {
+                let dot: f32 = (0..cols).map(|j| w[i * cols + j] * w[k * cols + j]).sum();
+                let want = if i == k { (gain * gain) as f32 } else { 0.0 };
+                assert!((dot - want).abs() < 1e-5, "({i}, {k}): {dot}");
+            }
+        }
+    }
+}
