@@ -162,6 +162,10 @@ fn table_header_compiles_replays_exactly_and_flies_like_the_policy() {
     assert!((s.tilt_back_deg - summary.tilt_back_deg).abs() < 0.05);
 }
 
+/// The least range each compared action element must span, against the
+/// comparison's 1e-5: the 4-update policy's spans are 0.20 to 0.46.
+const SPAN: f32 = 0.15;
+
 #[test]
 fn c_actor_matches_candle_on_recorded_observations() {
     let (p, trainer) = policy();
@@ -247,6 +251,14 @@ fn c_actor_matches_candle_on_recorded_observations() {
                 .map(|r| std::array::from_fn(|j| r[j].clamp(-1.0, 1.0)))
                 .collect()
         };
+        // The comparison means something only if the actions vary: each
+        // element must span a real part of its [−1, 1] range.
+        for j in 0..ACT_DIM {
+            let (lo, hi) = reference.iter().fold((f32::MAX, f32::MIN), |(lo, hi), r| {
+                (lo.min(r[j]), hi.max(r[j]))
+            });
+            assert!(hi - lo > SPAN, "{name}: action {j} spans only [{lo}, {hi}]");
+        }
         let worst = rows
             .iter()
             .zip(&reference)

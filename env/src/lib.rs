@@ -50,7 +50,7 @@ pub use release::{Preset, Randomization};
 pub use reward::RewardConfig;
 pub use spaces::{
     ObservedState, Space, ACT_DIM, ACT_NAMES, MIRROR_ACT_SIGN, MIRROR_OBS_SIGN, N_SENSOR_OBS,
-    OBS_DIM, OBS_NAMES,
+    OBS_ANGULAR_MOMENTUM, OBS_DIM, OBS_NAMES,
 };
 pub use table::ServoTable;
 pub use vec_env::VecEnv;

@@ -98,8 +98,8 @@ fn wrap_pi(a: f64) -> f64 {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RapierRobotConfig {
-    /// Mass of each yoke, at O, kg. MODEL.md's yokes are massless; ≤ 1e-7 kg
-    /// leaves the flight unchanged (MODEL.md), 0.052 kg is the paper's servo.
+    /// Mass of each yoke, at O, kg. The model's yokes are massless; ≤ 1e-7 kg
+    /// leaves the flight unchanged (docs/model.md), 0.052 kg is the paper's servo.
     pub yoke_mass_kg: f64,
     /// rapier's step, s.
     pub dt_s: f64,
@@ -588,6 +588,12 @@ impl RapierRobot {
         self.mass[i]
     }
 
+    /// Principal inertias of body `i` about its centre of mass, in its own
+    /// axes ([`RapierRobot::body_rotation`]), kg m².
+    pub fn body_inertia(&self, i: usize) -> Vector3<f64> {
+        self.inertia[i]
+    }
+
     /// Centre of mass of the robot (yokes included), world, m.
     pub fn com(&self) -> Vector3<f64> {
         let m: f64 = self.mass.iter().sum();
@@ -764,7 +770,7 @@ impl RapierRobot {
 
     /// Fly a prescribed shape trajectory with rapier's velocity motors: at each
     /// step the motors are told to reach `shape(t + dt)` (angles, rad) from where
-    /// the joints are. Returns the flip angle (MODEL.md, degrees) after `duration`.
+    /// the joints are. Returns the flip angle (docs/model.md, degrees) after `duration`.
     /// `shape` also sees the robot before each step (to record it).
     pub fn fly_prescribed(
         &mut self,

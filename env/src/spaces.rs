@@ -20,6 +20,19 @@ pub const N_SENSOR_OBS: usize = 19;
 /// Length of an action.
 pub const ACT_DIM: usize = 5;
 
+/// Where groups of [`OBS_NAMES`] start, so that code and tests need no raw indices.
+pub const OBS_GYRO: usize = 12;
+/// Gravity direction in the front half's axes (3 elements).
+pub const OBS_FRONT_GRAVITY: usize = 15;
+/// Time since release.
+pub const OBS_TIME: usize = 18;
+/// Centre-of-mass height above the ground (then its vertical velocity).
+pub const OBS_COM_HEIGHT: usize = 19;
+/// Gravity direction in the back half's axes (3 elements).
+pub const OBS_BACK_GRAVITY: usize = 21;
+/// Angular momentum about the centre of mass, front half's axes (3 elements).
+pub const OBS_ANGULAR_MOMENTUM: usize = 24;
+
 /// Every observation element, in order, with its unit, marked `[sensor]` or `[privileged]`.
 ///
 /// The angular momentum (24..27) is what a spinning release leaves the robot
@@ -210,5 +223,31 @@ pub fn observation_space(
         low: low.to_vec(),
         high: high.to_vec(),
         names: OBS_NAMES.to_vec(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_named_indices_point_at_their_elements() {
+        let starts = |i: usize, what: &str| OBS_NAMES[i].starts_with(what);
+        assert!(starts(OBS_GYRO, "gyro x") && starts(OBS_GYRO + 2, "gyro z"));
+        assert!(starts(OBS_FRONT_GRAVITY, "gravity direction x, front"));
+        assert!(starts(OBS_TIME, "time since release"));
+        assert!(starts(OBS_COM_HEIGHT, "centre of mass height"));
+        assert!(starts(OBS_BACK_GRAVITY + 2, "gravity direction z, back"));
+        assert!(starts(OBS_ANGULAR_MOMENTUM, "angular momentum"));
+        assert_eq!(OBS_ANGULAR_MOMENTUM + 3, OBS_DIM);
+        // Every element is tagged, and the sensor ones come first.
+        for (i, n) in OBS_NAMES.iter().enumerate() {
+            let tag = if i < N_SENSOR_OBS {
+                "[sensor]"
+            } else {
+                "[privileged]"
+            };
+            assert!(n.ends_with(tag), "{i}: {n}");
+        }
     }
 }

@@ -297,15 +297,36 @@ fn the_release_spread_can_be_widened_between_resets() {
 
 #[test]
 fn the_angular_momentum_observation_is_the_release_momentum_seen_from_the_front_half() {
-    // Elements 24..27: the angular momentum about the centre of mass in the
-    // front half's axes. In flight it is conserved, so turned back into world
-    // axes it must be the release's momentum at every step, and that must be
-    // what the bodies' velocities give; the exact drop has none at all. After
-    // touch-down (rapier) it is the rapier robot's own momentum.
-    use cat_env::dynamics::FRONT;
-    use cat_env::nalgebra::Vector3;
-    use cat_env::{LandingConfig, LandingServos};
-    let l_of = |obs: &[f32; OBS_DIM]| Vector3::new(obs[24], obs[25], obs[26]).cast::<f64>();
+    // The angular momentum about the centre of mass, in the front half's
+    // axes, checked against an independent sum over the bodies,
+    // Σ m (r − r_c) × (v − v_c) + R I Rᵀ ω, from their poses and velocities:
+    // in flight it is the release's momentum at every step (the exact drop has
+    // none), after touch-down the rapier robot's own.
+    use cat_env::dynamics::{MassProperties, FRONT};
+    use cat_env::nalgebra::{Matrix3, Vector3};
+    use cat_env::{LandingConfig, LandingServos, OBS_ANGULAR_MOMENTUM as L};
+    let l_of = |obs: &[f32; OBS_DIM]| Vector3::new(obs[L], obs[L + 1], obs[L + 2]).cast::<f64>();
+    // (mass, inertia, rotation, position, velocity, angular velocity) per body.
+    type Body = (
+        f64,
+        Vector3<f64>,
+        Matrix3<f64>,
+        Vector3<f64>,
+        Vector3<f64>,
+        Vector3<f64>,
+    );
+    let sum_over = |bodies: &[Body], front: &Matrix3<f64>| {
+        let m: f64 = bodies.iter().map(|b| b.0).sum();
+        let c = bodies.iter().map(|b| b.0 * b.3).sum::<Vector3<f64>>() / m;
+        let vc = bodies.iter().map(|b| b.0 * b.4).sum::<Vector3<f64>>() / m;
+        let l: Vector3<f64> = bodies
+            .iter()
+            .map(|(m, i, r, p, v, w)| {
+                *m * (p - c).cross(&(v - vc)) + r * Matrix3::from_diagonal(i) * r.transpose() * w
+            })
+            .sum();
+        front.transpose() * l
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(5);
 
     let mut exact = CatEnv::new(EnvConfig::default()).unwrap();
@@ -337,21 +358,38 @@ fn the_angular_momentum_observation_is_the_release_momentum_seen_from_the_front_
         loop {
             let l = l_of(&obs);
             if let Some(landing) = env.landing() {
-                let robot = landing.robot();
-                let want = robot.body_rotation(FRONT).transpose() * robot.angular_momentum();
+                let r = landing.robot();
+                let bodies: Vec<Body> = (0..6)
+                    .map(|i| {
+                        let (v, w) = r.body_velocity(i);
+                        let (rot, p) = (r.body_rotation(i), r.body_position(i));
+                        (r.body_mass(i), r.body_inertia(i), rot, p, v, w)
+                    })
+                    .collect();
+                let want = sum_over(&bodies, &r.body_rotation(FRONT));
                 assert!(
                     (l - want).norm() < 1e-5 * (1.0 + want.norm()),
                     "{l} against {want}"
                 );
                 on_ground += 1;
             } else {
-                let world = env.flight().body_rotation(FRONT) * l;
-                let from_velocities = env.flight().angular_momentum_world();
+                let f = env.flight();
+                let mp = MassProperties::new(f.model());
+                let bodies: Vec<Body> = (0..4)
+                    .map(|i| {
+                        let (rot, p) = (f.body_rotation(i), f.body_position(i));
+                        let (v, w) = (f.body_velocity_world(i), f.body_angular_velocity_world(i));
+                        (mp.mass[i], mp.inertia_body[i], rot, p, v, w)
+                    })
+                    .collect();
+                let front = f.body_rotation(FRONT);
+                let want = sum_over(&bodies, &front);
+                assert!((l - want).norm() < 1e-6, "{l} against {want}");
+                let world = front * l;
                 assert!(
                     (world - released).norm() < 1e-6,
                     "{world} against {released}"
                 );
-                assert!((from_velocities - released).norm() < 1e-6);
                 in_flight += 1;
             }
             let s = env.step(&random_action(&mut rng, 1.0)).unwrap();
