@@ -19,6 +19,56 @@ const COLORS: [RGBColor; 6] = [
     RGBColor(90, 90, 90),
 ];
 
+/// A readable tick label: no trailing ".0", thousands as k and millions as M
+/// (as TensorBoard shows steps), at most 3 significant digits otherwise.
+pub fn tick(v: &f64) -> String {
+    let a = v.abs();
+    let trim = |x: String| {
+        if x.contains('.') {
+            x.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            x
+        }
+    };
+    match a {
+        0.0 => "0".into(),
+        a if a >= 1e6 => trim(format!("{:.2}", v / 1e6)) + "M",
+        a if a >= 1e4 => trim(format!("{:.1}", v / 1e3)) + "k",
+        a if a >= 100.0 => format!("{v:.0}"),
+        a if a >= 1.0 => trim(format!("{v:.2}")),
+        _ => trim(format!("{v:.3}")),
+    }
+}
+
+/// The tick label of a log10 axis value: 10^v to 2 significant digits.
+fn log_tick(v: &f64) -> String {
+    let x = 10f64.powf(*v);
+    let unit = 10f64.powi(x.log10().floor() as i32 - 1);
+    let rounded = (x / unit).round() * unit;
+    // Printed at the rounding's own precision, so no binary residue shows.
+    let digits = (-(unit.log10().round() as i32)).max(0) as usize;
+    tick(&format!("{rounded:.digits$}").parse().unwrap_or(rounded))
+}
+
+/// One panel of [`panels`]: its y-axis label (with the unit), its series, and
+/// whether its y axis is logarithmic (non-positive values are left out).
+pub struct Panel<'a> {
+    pub y_label: &'a str,
+    pub series: Vec<Series<'a>>,
+    pub log_y: bool,
+}
+
+impl<'a> Panel<'a> {
+    /// A panel with a linear y axis.
+    pub fn linear(y_label: &'a str, series: Vec<Series<'a>>) -> Self {
+        Panel {
+            y_label,
+            series,
+            log_y: false,
+        }
+    }
+}
+
 fn bounds(series: &[Series]) -> ((f64, f64), (f64, f64)) {
     let pts = series.iter().flat_map(|s| s.points.iter());
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
@@ -56,6 +106,8 @@ pub fn line_chart(
         .configure_mesh()
         .x_desc(x_label)
         .y_desc(y_label)
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .label_style(("sans-serif", 15))
         .draw()?;
     for (k, s) in series.iter().enumerate() {
@@ -142,12 +194,7 @@ pub fn heat_map(
 }
 
 /// A column of line charts sharing the x axis, one per `(y_label, series)`, as PNG.
-pub fn panels(
-    path: &Path,
-    title: &str,
-    x_label: &str,
-    panels: &[(&str, Vec<Series>)],
-) -> anyhow::Result<()> {
+pub fn panels(path: &Path, title: &str, x_label: &str, panels: &[Panel]) -> anyhow::Result<()> {
     let h = 220 * panels.len() as u32 + 60;
     let root = BitMapBackend::new(path, (900, h)).into_drawing_area();
     root.fill(&WHITE)?;
@@ -155,21 +202,42 @@ pub fn panels(
     let areas = root.split_evenly((panels.len(), 1));
     let x_all: Vec<(f64, f64)> = panels
         .iter()
-        .flat_map(|(_, s)| s.iter().flat_map(|s| s.points.iter().copied()))
+        .flat_map(|p| p.series.iter().flat_map(|s| s.points.iter().copied()))
         .collect();
     let x0 = x_all.iter().map(|p| p.0).fold(f64::MAX, f64::min);
     let x1 = x_all.iter().map(|p| p.0).fold(f64::MIN, f64::max);
-    for (area, (y_label, series)) in areas.iter().zip(panels) {
-        let ((_, _), (y0, y1)) = bounds(series);
+    for (area, panel) in areas.iter().zip(panels) {
+        // A log axis plots log10 of the values, and labels its ticks 10^v.
+        let series: Vec<Series> = panel
+            .series
+            .iter()
+            .map(|s| Series {
+                label: s.label,
+                points: match panel.log_y {
+                    false => s.points.clone(),
+                    true => s
+                        .points
+                        .iter()
+                        .filter(|p| p.1 > 0.0)
+                        .map(|&(x, y)| (x, y.log10()))
+                        .collect(),
+                },
+                markers_only: s.markers_only,
+            })
+            .collect();
+        let ((_, _), (y0, y1)) = bounds(&series);
         let mut chart = ChartBuilder::on(area)
             .margin(8)
             .x_label_area_size(35)
             .y_label_area_size(65)
             .build_cartesian_2d(x0..x1, y0..y1)?;
+        let y_ticks: &dyn Fn(&f64) -> String = if panel.log_y { &log_tick } else { &tick };
         chart
             .configure_mesh()
             .x_desc(x_label)
-            .y_desc(*y_label)
+            .y_desc(panel.y_label)
+            .x_label_formatter(&tick)
+            .y_label_formatter(y_ticks)
             .label_style(("sans-serif", 14))
             .draw()?;
         for (k, s) in series.iter().enumerate() {
@@ -225,6 +293,7 @@ pub fn histogram(
         .configure_mesh()
         .x_desc(x_label)
         .y_desc("releases")
+        .x_label_formatter(&tick)
         .label_style(("sans-serif", 15))
         .draw()?;
     chart.draw_series(counts.iter().enumerate().map(|(k, &c)| {
@@ -253,22 +322,45 @@ pub fn landing(path: &Path, trace: &[cat_env::landing::LandingSample]) -> anyhow
         "After touch-down (rapier3d)",
         "time since touch-down (s)",
         &[
-            (
+            Panel::linear(
                 "landing tilt (deg)",
                 vec![
                     line("front half", &|s| s.tilt_front_deg),
                     line("back half", &|s| s.tilt_back_deg),
                 ],
             ),
-            ("joint slip q - q_ref (deg)", slips),
-            (
+            Panel::linear("joint slip q - q_ref (deg)", slips),
+            Panel::linear(
                 "ground force (N)",
                 vec![line("total", &|s| s.ground_force_n)],
             ),
-            (
+            Panel::linear(
                 "kinetic energy (J)",
                 vec![line("robot", &|s| s.kinetic_energy_j)],
             ),
         ],
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ticks_read_as_people_write_numbers() {
+        let t = |v: f64| tick(&v);
+        assert_eq!(t(100_000.0), "100k");
+        assert_eq!(t(12_000_000.0), "12M");
+        assert_eq!(t(1_500_000.0), "1.5M");
+        assert_eq!(t(60.0), "60");
+        assert_eq!(t(2.5), "2.5");
+        assert_eq!(t(0.044), "0.044");
+        assert_eq!(t(-20.0), "-20");
+        assert_eq!(t(0.0), "0");
+        // A log axis labels 10^v.
+        assert_eq!(log_tick(&1.0), "10");
+        assert_eq!(log_tick(&0.2), "1.6");
+        assert_eq!(log_tick(&-1.0), "0.1");
+        assert_eq!(log_tick(&2.2), "160");
+    }
 }

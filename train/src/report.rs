@@ -1,11 +1,11 @@
 //! The verdict of a run: the learned policy against the paper's schedule and
-//! the open-loop baselines, on MODEL.md's exact drop and on randomised
+//! the open-loop baselines, on the model's exact drop and on randomised
 //! releases; plots of the learned motion and the learning curve.
 
 use anyhow::Result;
 use cat_env::{ActionMode, EnvConfig, FlightSummary, Preset, ServoTable};
 use cat_policies::evaluate::{evaluate_many, run_episode, Episode, EvalStats, RunOptions};
-use cat_policies::plot::{line_chart, panels, Series};
+use cat_policies::plot::{panels, Panel, Series};
 use cat_policies::{LearnedPolicy, PaperSchedule, Policy};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -109,7 +109,7 @@ pub fn write_report(
         "Policy trained on the `{}` preset for {} environment steps ({} updates) in {:.1} s of wall time.\n",
         learned.meta.preset, learned.meta.global_step, learned.meta.update, train_wall_s
     );
-    let _ = writeln!(s, "## MODEL.md's exact 2 m drop, to touch-down\n");
+    let _ = writeln!(s, "## The model's exact 2 m drop, to touch-down\n");
     let _ = writeln!(
         s,
         "| policy | flip (°) | tilt F (°) | tilt B (°) | landing-ready | success 10° | success 1° | E (J) | W1 (J) | W2 (J) | W7 (J) |"
@@ -184,13 +184,13 @@ pub fn write_report(
 /// per servo, the learned policy beside the paper's schedule.
 fn plot_motion(path: &Path, learned: &Episode, paper: &Episode) -> Result<()> {
     let joints = [
-        "q2 fore legs",
-        "q3 hind legs",
-        "q5 front twist",
-        "q7 waist",
-        "q9 back twist",
+        "q2 fore legs (deg)",
+        "q3 hind legs (deg)",
+        "q5 front twist (deg)",
+        "q7 waist (deg)",
+        "q9 back twist (deg)",
     ];
-    let angle_panels: Vec<(&str, Vec<Series>)> = joints
+    let angle_panels: Vec<Panel> = joints
         .iter()
         .enumerate()
         .map(|(j, name)| {
@@ -203,10 +203,7 @@ fn plot_motion(path: &Path, learned: &Episode, paper: &Episode) -> Result<()> {
                     .collect(),
                 markers_only: false,
             };
-            (
-                *name,
-                vec![s("learned (deg)", learned), s("paper (deg)", paper)],
-            )
+            Panel::linear(name, vec![s("learned", learned), s("paper", paper)])
         })
         .collect();
     panels(
@@ -222,7 +219,7 @@ fn plot_motion(path: &Path, learned: &Episode, paper: &Episode) -> Result<()> {
         "servo 7 (rad/s)",
         "servo 9 (rad/s)",
     ];
-    let rate_panels: Vec<(&str, Vec<Series>)> = servos
+    let rate_panels: Vec<Panel> = servos
         .iter()
         .enumerate()
         .map(|(j, name)| {
@@ -238,7 +235,7 @@ fn plot_motion(path: &Path, learned: &Episode, paper: &Episode) -> Result<()> {
                     markers_only: false,
                 }
             };
-            (*name, vec![s("learned", learned), s("paper", paper)])
+            Panel::linear(name, vec![s("learned", learned), s("paper", paper)])
         })
         .collect();
     panels(
@@ -249,46 +246,60 @@ fn plot_motion(path: &Path, learned: &Episode, paper: &Episode) -> Result<()> {
     )
 }
 
+/// `learning_curve.png` from `progress.csv`: against environment steps, one
+/// panel per figure with its unit, as TensorBoard shows them.
 fn plot_learning_curve(dir: &Path) -> Result<()> {
     let text = std::fs::read_to_string(dir.join("progress.csv"))?;
-    let mut ret = Vec::new();
-    let mut succ = Vec::new();
-    let mut tilt = Vec::new();
-    for line in text.lines().skip(1) {
-        let f: Vec<f64> = line
-            .split(',')
-            .map(|x| x.parse().unwrap_or(f64::NAN))
-            .collect();
-        if f.len() > 12 && f[2] > 0.0 {
-            ret.push((f[1], f[3]));
-            succ.push((f[1], 10.0 * f[12]));
-            tilt.push((f[1], f[6].min(90.0) / 9.0));
-        }
-    }
-    if ret.is_empty() {
+    let header: Vec<&str> = text.lines().next().unwrap_or("").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name);
+    let cols = [
+        "global_step",
+        "episodes",
+        "episodic_return",
+        "success_rate",
+        "tilt_front_deg",
+        "tilt_back_deg",
+        "energy_j",
+    ]
+    .map(col);
+    let cols: Option<Vec<usize>> = cols.into_iter().collect();
+    let Some(&[step, eps, ret, succ, tf, tb, e]) = cols.as_deref() else {
+        anyhow::bail!(
+            "{}: not a progress.csv header",
+            dir.join("progress.csv").display()
+        );
+    };
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .filter(|f: &Vec<f64>| f.len() == header.len() && f[eps] > 0.0)
+        .collect();
+    if rows.is_empty() {
         return Ok(());
     }
-    line_chart(
+    let series = |label, k: usize, scale: f64| Series {
+        label,
+        points: rows.iter().map(|f| (f[step], scale * f[k])).collect(),
+        markers_only: false,
+    };
+    panels(
         &dir.join("learning_curve.png"),
-        "Learning curve",
+        "Learning curve (means of the episodes that ended in each update)",
         "environment steps",
-        "value",
         &[
-            Series {
-                label: "mean episodic return",
-                points: ret,
-                markers_only: false,
+            Panel::linear("episodic return", vec![series("return", ret, 1.0)]),
+            Panel::linear("success (%)", vec![series("success", succ, 100.0)]),
+            Panel {
+                y_label: "landing tilt (deg, log)",
+                series: vec![series("front half", tf, 1.0), series("back half", tb, 1.0)],
+                log_y: true,
             },
-            Series {
-                label: "success rate x 10",
-                points: succ,
-                markers_only: false,
-            },
-            Series {
-                label: "mean front tilt / 9 (deg)",
-                points: tilt,
-                markers_only: false,
-            },
+            Panel::linear("E (J)", vec![series("servo work", e, 1.0)]),
         ],
     )
 }
