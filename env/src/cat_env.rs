@@ -116,7 +116,7 @@ pub enum EnvError {
     Landing(#[from] LandingError),
 }
 
-/// MODEL.md's figures at the end of an episode.
+/// The model's figures at the end of an episode.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EpisodeOutcome {
     pub flip_deg: f64,
@@ -128,7 +128,7 @@ pub struct EpisodeOutcome {
     /// Index into [`crate::dynamics::BODY_NAMES`] of the first body to touch.
     pub first_contact: Option<usize>,
     pub landing_ready: bool,
-    /// MODEL.md's success at the reward's `success_tilt_deg`.
+    /// The model's success at the reward's `success_tilt_deg`.
     pub success: bool,
     /// Sum of the rewards of the episode.
     pub episode_return: f64,

@@ -1,6 +1,6 @@
 //! Exact reduced-coordinate dynamics of the free-falling robot.
 //!
-//! Everything here is expressed in the shape frame S of MODEL.md (x toward the
+//! Everything here is expressed in the shape frame S of docs/model.md (x toward the
 //! head, y to the cat's left, z dorsal, origin at the waist point O). Given the
 //! shape motion (q, q̇, q̈) of the five servo joints, [`ShapeFrame::new`]
 //! computes every body's pose, its velocity and acceleration relative to S, the

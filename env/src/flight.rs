@@ -8,7 +8,7 @@
 //!   steps of at most [`FlightConfig::max_step_s`] inside each phase.
 //! * The centre of mass is ballistic.
 //! * Servo work: the power τ_j q̇_j of each joint, from inverse dynamics, is
-//!   integrated with the same RK4 stages, signed and in absolute value (MODEL.md's
+//!   integrated with the same RK4 stages, signed and in absolute value (the model's
 //!   E: none recovered).
 //! * Touch-down: the first moment the lowest point of any body's cylinders reaches
 //!   z = 0, located by the Illinois method on the RK4 step to 1e-10 s.
@@ -63,7 +63,7 @@ impl Release {
         }
     }
 
-    /// MODEL.md's release: at rest, belly up (S turned 180° about world x),
+    /// The model's release: at rest, belly up (S turned 180° about world x),
     /// q = (0, 0, 0, 60°, 0), centre of mass 2 m above the ground.
     pub fn paper() -> Self {
         Release {
@@ -171,7 +171,7 @@ impl TouchDown {
     }
 }
 
-/// The figures of MODEL.md for the flight so far.
+/// The figures of docs/model.md for the flight so far.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlightSummary {
     pub flip_deg: f64,
@@ -189,7 +189,7 @@ pub struct FlightSummary {
 }
 
 impl FlightSummary {
-    /// Upright within `tilt_deg` (both halves) and landing-ready: MODEL.md's success.
+    /// Upright within `tilt_deg` (both halves) and landing-ready: the model's success.
     pub fn success(&self, tilt_deg: f64) -> bool {
         self.landing_ready && self.tilt_front_deg <= tilt_deg && self.tilt_back_deg <= tilt_deg
     }
@@ -746,7 +746,7 @@ impl Flight {
         self.energy
     }
 
-    /// Flip angle so far, degrees (MODEL.md).
+    /// Flip angle so far, degrees (docs/model.md).
     pub fn flip_deg(&self) -> f64 {
         self.flip.flip_deg()
     }
@@ -764,7 +764,7 @@ impl Flight {
         ]
     }
 
-    /// The figures of MODEL.md now.
+    /// The figures of docs/model.md now.
     pub fn summary(&self) -> FlightSummary {
         let [tf, tb] = self.tilts_deg();
         let joints = self.joint_angles();

@@ -1,4 +1,4 @@
-//! The figures of MODEL.md: flip angle, landing tilt, landing-ready shape.
+//! The figures of docs/model.md: flip angle, landing tilt, landing-ready shape.
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
@@ -30,7 +30,7 @@ pub fn quat_wxyz(body_to_world: &Matrix3<f64>) -> [f64; 4] {
 }
 
 /// Unwraps the flip phase in time. Feed it samples no more than a few
-/// milliseconds apart (MODEL.md: 10 ms or finer).
+/// milliseconds apart (docs/model.md: 10 ms or finer).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlipTracker {
     start: f64,
@@ -61,13 +61,13 @@ impl FlipTracker {
         self.unwrapped - self.start
     }
 
-    /// |φ(now) − φ(0)| in degrees: MODEL.md's flip angle. 180° rights the robot.
+    /// |φ(now) − φ(0)| in degrees: the model's flip angle. 180° rights the robot.
     pub fn flip_deg(&self) -> f64 {
         self.signed_flip_rad().abs().to_degrees()
     }
 }
 
-/// Within 10° of extended legs (q2, q3) and a straight waist (q7): MODEL.md.
+/// Within 10° of extended legs (q2, q3) and a straight waist (q7): docs/model.md.
 pub const LANDING_READY_DEG: f64 = 10.0;
 
 /// Landing-ready: legs within 10° of extended and waist within 10° of straight.

@@ -1,6 +1,6 @@
 //! The robot as data: masses, dimensions, servo limits and joint limits.
 //!
-//! [`RobotModel::paper`] is the reference robot of `shared/MODEL.md` (the paper's
+//! [`RobotModel::paper`] is the reference robot of `docs/model.md` (the paper's
 //! Section II numbers). A model can be saved to and loaded from TOML; every load
 //! goes through [`RobotModel::validate`], which refuses a bad model with an error
 //! that names the field and the bound before anything runs.
@@ -52,7 +52,7 @@ pub struct Cylinder {
     pub length_m: f64,
 }
 
-/// The servo model of MODEL.md: rate commands followed with a bounded acceleration.
+/// The servo model of docs/model.md: rate commands followed with a bounded acceleration.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Servos {
@@ -94,7 +94,7 @@ impl Default for RobotModel {
 }
 
 impl RobotModel {
-    /// The reference robot of MODEL.md (the paper's M, m, R, r, H, h).
+    /// The reference robot of docs/model.md (the paper's M, m, R, r, H, h).
     pub fn paper() -> Self {
         RobotModel {
             torso: Cylinder {

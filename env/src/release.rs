@@ -68,7 +68,7 @@ pub struct Randomization {
 }
 
 impl Randomization {
-    /// MODEL.md's exact release.
+    /// The model's exact release.
     pub const PAPER: Randomization = Randomization {
         roll_deg: 0.0,
         pitch_deg: 0.0,

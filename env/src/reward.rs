@@ -7,7 +7,7 @@
 //! `sharp(t) = exp(−max(t − tolerance, 0)/scale)` for the last degrees (the
 //! mean of the halves: each half earns its own share), `ready × readiness` (1 when legs and waist are within 10° of
 //! landing shape, falling linearly to 0 at 180° beyond), `feet_first` when a leg touches first,
-//! and `success` when MODEL.md's success holds. A truncated episode (no
+//! and `success` when the model's success holds. A truncated episode (no
 //! landing before the time limit) gets no terminal term.
 
 use crate::metrics::LANDING_READY_DEG;
@@ -35,10 +35,10 @@ pub struct RewardConfig {
     pub ready: f64,
     /// A leg is the first body to touch. 1: a tie-breaker toward feet-first landings.
     pub feet_first: f64,
-    /// MODEL.md success (both tilts ≤ `success_tilt_deg`, landing-ready). 20: more than any
+    /// docs/model.md success (both tilts ≤ `success_tilt_deg`, landing-ready). 20: more than any
     /// energy saving is worth, so energy only ranks landings that succeed.
     pub success: f64,
-    /// Tilt bound of the success bonus, degrees. 10°: MODEL.md's default.
+    /// Tilt bound of the success bonus, degrees. 10°: the model's default.
     pub success_tilt_deg: f64,
     /// With the rapier landing on ([`crate::EnvConfig::landing`]): resting on
     /// the feet at its end. 20: as much as a successful touch-down, since it is
@@ -95,7 +95,7 @@ impl RewardConfig {
         (1.0 - excess / 180.0).max(0.0)
     }
 
-    /// Whether a landing is MODEL.md's success at `success_tilt_deg`.
+    /// Whether a landing is the model's success at `success_tilt_deg`.
     pub fn is_success(&self, l: &TouchDownPose) -> bool {
         l.tilt_front_deg <= self.success_tilt_deg
             && l.tilt_back_deg <= self.success_tilt_deg

@@ -1,4 +1,4 @@
-//! The servo model of MODEL.md, solved exactly.
+//! The servo model of docs/model.md, solved exactly.
 //!
 //! Each joint rate follows its command (joint side, already clipped to the rate
 //! limit) with acceleration bounded by `α_max`; moving toward a joint limit the

@@ -132,7 +132,7 @@ fn half_inertias_match_the_papers_eq_14_and_15() {
         let exact14 = (3.48 + 2.75 * beta.cos() + 1.64 * beta.cos().powi(2)) * 1e-3;
         assert!(
             (i_s - exact14).abs() < 5e-6,
-            "I_s({k}) = {i_s} vs MODEL.md {exact14}"
+            "I_s({k}) = {i_s} vs docs/model.md {exact14}"
         );
         assert!(
             (i_s - eq14).abs() < 1e-4,
@@ -314,6 +314,6 @@ fn touchdown_is_located_to_a_microsecond() {
     assert!((coarse - fine).abs() < 1e-6, "{coarse} vs {fine}");
     assert!(
         (0.60..0.64).contains(&fine),
-        "MODEL.md: about 0.62 s, got {fine}"
+        "docs/model.md: about 0.62 s, got {fine}"
     );
 }

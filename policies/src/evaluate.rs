@@ -267,7 +267,7 @@ impl Distribution {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct EvalStats {
     pub episodes: usize,
-    /// Fraction that are MODEL.md successes at the 10° bound.
+    /// Fraction that are docs/model.md successes at the 10° bound.
     pub success_rate: f64,
     /// Fraction landing-ready at touch-down.
     pub landing_ready_rate: f64,

@@ -1,7 +1,7 @@
 //! Export to the robot's STM32 firmware.
 //!
 //! * **Open loop** ([`open_loop_table`], [`table_header_c`]): the deterministic
-//!   policy flown on MODEL.md's exact release, its servo commands sampled at
+//!   policy flown on the model's exact release, its servo commands sampled at
 //!   the control rate (one row per period to touch-down, then a row of zeros).
 //!   As C99: `#include <stdint.h>` only, no allocation, `static const int16_t`
 //!   servo rates in milli-rad/s at the servo side (rounded, saturated at
@@ -78,7 +78,7 @@ pub enum ExportError {
     Other(#[from] anyhow::Error),
 }
 
-/// The open-loop table of a policy on MODEL.md's exact release: rows at the
+/// The open-loop table of a policy on the model's exact release: rows at the
 /// control rate to touch-down, then zeros. Returns the table (servo side,
 /// rad/s, unquantised) and the flight it came from.
 pub fn open_loop_table(policy: &LearnedPolicy) -> anyhow::Result<(ServoTable, FlightSummary)> {

@@ -25,7 +25,7 @@ struct Cli {
 
 #[derive(Args, Clone)]
 struct Common {
-    /// Robot model TOML (default: the paper robot of MODEL.md).
+    /// Robot model TOML (default: the paper robot of docs/model.md).
     #[arg(long)]
     model: Option<PathBuf>,
     /// Largest RK4 step of the flight solver, s.
@@ -46,7 +46,7 @@ impl Common {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Evaluate a policy: one release (MODEL.md's figures) or many (their distribution).
+    /// Evaluate a policy: one release (the model's figures) or many (their distribution).
     Eval {
         /// `paper` (the paper's schedule for --beta, --leg-rate), `table:FILE.csv`, or a run folder of `train`.
         #[arg(long, default_value = "paper")]
@@ -204,7 +204,7 @@ struct SearchArgs {
     /// Write the best schedule as a servo table CSV.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Release height of the centre of mass, m (MODEL.md's drop: 2).
+    /// Release height of the centre of mass, m (the model's drop: 2).
     #[arg(long, default_value_t = 2.0)]
     height: f64,
     /// Print one JSON object (the eval figures, feasibility and, for tune-paper, the parameters).
@@ -300,7 +300,7 @@ fn print_found<S>(
     Ok(())
 }
 
-/// MODEL.md's release from a centre-of-mass height of `height_m`.
+/// The model's release from a centre-of-mass height of `height_m`.
 fn drop_release(height_m: f64) -> Release {
     Release {
         com_height_m: height_m,

@@ -1,6 +1,6 @@
 //! The paper's hand-tuned schedule and the family of schedules it belongs to.
 //!
-//! MODEL.md's definition, for swing angle β and leg joint rate ω_L:
+//! The model's definition, for swing angle β and leg joint rate ω_L:
 //! - twist servos 5 and 9: +12.56 rad/s for t in [0, 0.5), then 0;
 //! - leg joints 2 and 3: +ω_L for t in [0, β/ω_L), 0, then −ω_L for
 //!   t in [0.5 − β/ω_L, 0.5), then 0 (retract, hold, extend);

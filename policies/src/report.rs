@@ -5,7 +5,7 @@ use cat_env::FlightSummary;
 use serde::Serialize;
 use std::fmt::Write as _;
 
-/// MODEL.md's figures for one release (`policies eval --json`).
+/// The model's figures for one release (`policies eval --json`).
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct EvalReport {
     pub flip_deg: f64,
@@ -27,7 +27,7 @@ pub struct EvalReport {
     /// Which body reached the ground first, if any.
     pub first_contact: Option<&'static str>,
     pub landing_ready: bool,
-    /// Upright within 10° (both halves) and landing-ready: MODEL.md's success.
+    /// Upright within 10° (both halves) and landing-ready: the model's success.
     pub success: bool,
 }
 

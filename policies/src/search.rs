@@ -5,7 +5,7 @@
 //! cost per sample, so it scales to the 160 numbers of a 20 ms table. It is a
 //! page of code, written here rather than pulling in a crate that wants LAPACK.
 //!
-//! Both searches minimise E plus a penalty for missing success (MODEL.md: both
+//! Both searches minimise E plus a penalty for missing success (docs/model.md: both
 //! tilts within the bound and landing-ready at touch-down, in the 2 m drop);
 //! only penalty-free candidates are ever reported as the best.
 
@@ -185,7 +185,7 @@ pub struct TuneConfig {
     pub evals_per_restart: usize,
     pub seed: u64,
     pub max_step_s: f64,
-    /// The release to search for (MODEL.md's 2 m drop by default).
+    /// The release to search for (the model's 2 m drop by default).
     pub release: Release,
 }
 
@@ -356,7 +356,7 @@ pub struct OptimizeConfig {
     pub period_s: f64,
     pub seed: u64,
     pub max_step_s: f64,
-    /// The release to search for (MODEL.md's 2 m drop by default).
+    /// The release to search for (the model's 2 m drop by default).
     pub release: Release,
 }
 

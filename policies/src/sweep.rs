@@ -1,7 +1,7 @@
 //! The paper's Section III studies, reproduced on the exact model.
 //!
-//! Every point is one release of MODEL.md with the paper's schedule for
-//! (β, ω_L), flown in free fall to 0.65 s as MODEL.md's figures prescribe.
+//! Every point is one release of docs/model.md with the paper's schedule for
+//! (β, ω_L), flown in free fall to 0.65 s as the model's figures prescribe.
 
 use crate::paper::PaperSchedule;
 use crate::plot::{heat_map, line_chart, Series};
@@ -343,7 +343,7 @@ fn summary_markdown(beta: &[SweepPoint], rate: &[SweepPoint], held: &[f64]) -> S
     let _ = writeln!(
         s,
         "Made by `cargo run --release -p policies -- sweep --out results/sweep`. Every point is one release of \
-         `shared/MODEL.md` (at rest, belly up, q7 = 60°) with the paper's schedule for (β, ω_L), flown in free \
+         `docs/model.md` (at rest, belly up, q7 = 60°) with the paper's schedule for (β, ω_L), flown in free \
          fall to 0.65 s with the exact reduced-coordinate solver. CSV files beside this one hold every number.\n"
     );
     let _ = writeln!(s, "## Swing angle β at ω_L = 8 rad/s (Figs. 7 and 11)\n");

@@ -97,7 +97,7 @@ pub struct Curriculum {
     #[serde(default = "one")]
     pub ready_ramp: f64,
     /// Fraction of training over which the release spread widens linearly from
-    /// MODEL.md's exact drop to the preset's (then holds). 0: the preset's
+    /// The model's exact drop to the preset's (then holds). 0: the preset's
     /// spread from the first update.
     #[arg(long, default_value_t = 0.0)]
     #[serde(default)]

@@ -185,7 +185,7 @@ fn the_release_spread_curriculum_starts_at_the_exact_drop_and_widens_to_the_pres
             Randomization::PAPER.lerp(&Randomization::ROBUST, upd.release_spread)
         );
         if upd.release_spread == 0.0 {
-            // Every episode of the first rollout is MODEL.md's 2 m drop.
+            // Every episode of the first rollout is the model's 2 m drop.
             let first = episodes[0].touchdown_s.unwrap();
             assert!(episodes
                 .iter()
