@@ -114,6 +114,8 @@ pub enum EnvError {
     Flight(#[from] FlightError),
     #[error(transparent)]
     Landing(#[from] LandingError),
+    #[error(transparent)]
+    Randomization(#[from] crate::release::RandomizationError),
 }
 
 /// The model's figures at the end of an episode.

@@ -7,12 +7,20 @@
 //! are about world axes: roll about x away from upside down, then pitch
 //! about y.
 
-use crate::cat_env::EnvError;
 use crate::flight::Release;
 use crate::model::RobotModel;
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+
+/// A release spread that cannot be sampled: which field, and its bound.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("randomization.{field} = {value} must be {bound}")]
+pub struct RandomizationError {
+    pub field: &'static str,
+    pub value: f64,
+    pub bound: &'static str,
+}
 
 /// A named release preset: the model's exact drop, or randomised releases.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -107,21 +115,41 @@ impl Randomization {
         }
     }
 
-    /// Why this spread cannot be sampled, if it cannot.
-    pub fn check(&self) -> Result<(), EnvError> {
+    /// Why this spread cannot be sampled, if it cannot: the field and its bound.
+    pub fn check(&self) -> Result<(), RandomizationError> {
+        let bad = |field: &'static str, value: f64, bound: &'static str| {
+            Err(RandomizationError {
+                field,
+                value,
+                bound,
+            })
+        };
         let [h0, h1] = self.drop_height_m;
-        if h0 <= h1
-            && h0 > 0.0
-            && (0.0..1.0).contains(&self.mass_spread)
-            && (0.0..1.0).contains(&self.servo_limit_spread)
-            && self.spin_rad_s >= 0.0
-            && self.roll_deg >= 0.0
-            && self.pitch_deg >= 0.0
-        {
-            Ok(())
-        } else {
-            Err(EnvError::Config(format!("bad randomisation {self:?}")))
+        let spreads = [
+            ("roll_deg", self.roll_deg, 180.0),
+            ("pitch_deg", self.pitch_deg, 90.0),
+            ("spin_rad_s", self.spin_rad_s, 100.0),
+        ];
+        for (field, v, max) in spreads {
+            if !(0.0..=max).contains(&v) {
+                return bad(field, v, "in [0, its largest meaningful value]");
+            }
         }
+        if !(h0 > 0.0 && h0.is_finite()) {
+            return bad("drop_height_m[0]", h0, "> 0");
+        }
+        if !(h1 >= h0 && h1.is_finite()) {
+            return bad("drop_height_m[1]", h1, ">= drop_height_m[0]");
+        }
+        for (field, v) in [
+            ("mass_spread", self.mass_spread),
+            ("servo_limit_spread", self.servo_limit_spread),
+        ] {
+            if !(0.0..1.0).contains(&v) {
+                return bad(field, v, "in [0, 1)");
+            }
+        }
+        Ok(())
     }
 
     /// Draw a robot and a release from `base` (the nominal robot). Every

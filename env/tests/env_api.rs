@@ -272,25 +272,41 @@ fn the_release_spread_can_be_widened_between_resets() {
     // Back to none: the exact release again, whatever the seed.
     env.set_randomization(paper).unwrap();
     assert_eq!(env.reset(Some(99)).unwrap().1.release, exact.release);
-    // A spread that cannot be sampled is refused, and the old one kept.
-    for bad in [
-        Randomization {
-            roll_deg: -1.0,
-            ..robust
-        },
-        Randomization {
-            drop_height_m: [3.0, 1.2],
-            ..robust
-        },
-        Randomization {
-            spin_rad_s: f64::NAN,
-            ..robust
-        },
+    // A spread that cannot be sampled is refused, naming the field, and the old one kept.
+    for (bad, field) in [
+        (
+            Randomization {
+                roll_deg: -1.0,
+                ..robust
+            },
+            "roll_deg",
+        ),
+        (
+            Randomization {
+                drop_height_m: [3.0, 1.2],
+                ..robust
+            },
+            "drop_height_m[1]",
+        ),
+        (
+            Randomization {
+                spin_rad_s: f64::NAN,
+                ..robust
+            },
+            "spin_rad_s",
+        ),
+        (
+            Randomization {
+                mass_spread: 1.0,
+                ..robust
+            },
+            "mass_spread",
+        ),
     ] {
-        assert!(matches!(
-            env.set_randomization(bad),
-            Err(EnvError::Config(_))
-        ));
+        match env.set_randomization(bad) {
+            Err(EnvError::Randomization(e)) => assert_eq!(e.field, field, "{e}"),
+            other => panic!("{bad:?} gave {other:?}"),
+        }
         assert_eq!(env.config().randomization, paper);
     }
 }
