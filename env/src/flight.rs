@@ -106,6 +106,16 @@ impl Default for FlightConfig {
 /// Default RK4 step, s: converges the paper schedule's flip to about 3e-6° and
 /// E to 2e-6 relative (see the `release` benchmark and `tests/physics.rs`).
 pub const DEFAULT_MAX_STEP_S: f64 = 5e-3;
+/// The largest RK4 step allowed, s: the flip angle is unwrapped from the
+/// attitude at every step, which needs samples at most 10 ms apart.
+pub const MAX_STEP_S: f64 = 1e-2;
+/// The smallest RK4 step allowed, s: the flip has converged to 1e-10° at
+/// 0.5 ms (`docs/solver.md`); below 10 µs a flight only costs time.
+pub const MIN_STEP_S: f64 = 1e-5;
+
+fn step_ok(max_step_s: f64) -> bool {
+    (MIN_STEP_S..=MAX_STEP_S).contains(&max_step_s)
+}
 
 /// Why a release or command was refused.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -120,7 +130,7 @@ pub enum FlightError {
         name: &'static str,
         value: f64,
     },
-    #[error("max_step_s must be > 0 and finite, got {0}")]
+    #[error("max_step_s = {} s must be in [{MIN_STEP_S:e}, {MAX_STEP_S}]: the flip is unwrapped from samples at most 10 ms apart, and a smaller step only costs time", crate::model::readable(*.0))]
     Step(f64),
 }
 
@@ -240,7 +250,7 @@ impl Flight {
         cfg: FlightConfig,
     ) -> Result<Self, FlightError> {
         model.validate()?;
-        if !(cfg.max_step_s > 0.0 && cfg.max_step_s.is_finite()) {
+        if !step_ok(cfg.max_step_s) {
             return Err(FlightError::Step(cfg.max_step_s));
         }
         if !cfg.gravity_m_s2.is_finite() {
@@ -351,7 +361,7 @@ impl Flight {
 
     /// Change the largest RK4 step from here on, s.
     pub fn set_max_step(&mut self, max_step_s: f64) -> Result<(), FlightError> {
-        if !(max_step_s > 0.0 && max_step_s.is_finite()) {
+        if !step_ok(max_step_s) {
             return Err(FlightError::Step(max_step_s));
         }
         self.cfg.max_step_s = max_step_s;

@@ -23,7 +23,11 @@ pub fn tilt_deg(n: &Vector3<f64>) -> f64 {
 
 /// The unit quaternion (w, x, y, z), Hamilton, rotating body axes into world
 /// axes, sign chosen with w ≥ 0.
+/// A non-finite matrix gives NaNs (nalgebra's iterative fit would not end).
 pub fn quat_wxyz(body_to_world: &Matrix3<f64>) -> [f64; 4] {
+    if !body_to_world.iter().all(|x| x.is_finite()) {
+        return [f64::NAN; 4];
+    }
     let q = UnitQuaternion::from_matrix(body_to_world);
     let s = if q.w < 0.0 { -1.0 } else { 1.0 };
     [s * q.w, s * q.i, s * q.j, s * q.k]

@@ -11,12 +11,29 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::path::Path;
 
+/// A number as people read it: plain between 1e-4 and 1e6, else in
+/// scientific notation (so that an error never prints 300 digits).
+pub fn readable(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 || (1e-4..1e6).contains(&a) || !v.is_finite() {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// Why a model was refused.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ModelError {
-    /// A quantity that must be strictly positive (and finite) is not.
-    #[error("{field} must be > 0 and finite, got {value}")]
-    NotPositive { field: &'static str, value: f64 },
+    /// A quantity outside its physical range (or not finite).
+    #[error("{field} = {} must be in [{}, {}] {unit}", readable(*value), readable(*min), readable(*max))]
+    OutOfBounds {
+        field: &'static str,
+        value: f64,
+        min: f64,
+        max: f64,
+        unit: &'static str,
+    },
     /// A joint range whose lower bound is above its upper bound.
     #[error("{field}: lower limit {lower} is above upper limit {upper}")]
     LimitOrder {
@@ -25,7 +42,7 @@ pub enum ModelError {
         upper: f64,
     },
     /// A value outside the range the model's geometry allows.
-    #[error("{field} = {value} is outside [{min}, {max}]")]
+    #[error("{field} = {} is outside [{}, {}]", readable(*value), readable(*min), readable(*max))]
     OutOfRange {
         field: &'static str,
         value: f64,
@@ -144,22 +161,42 @@ impl RobotModel {
     }
 
     /// Refuse a model that cannot be simulated, naming the field and the bound.
+    ///
+    /// Every quantity has a physical range, wide around any cat robot (a
+    /// gram to a tonne, a millimetre to two metres): past it the flight is not
+    /// a robot's, and at extremes (a torso of 1e160 kg) the attitude cannot be
+    /// integrated in f64 at all.
     pub fn validate(&self) -> Result<(), ModelError> {
-        fn positive(field: &'static str, value: f64) -> Result<(), ModelError> {
-            if value > 0.0 && value.is_finite() {
+        fn within(
+            field: &'static str,
+            value: f64,
+            [min, max]: [f64; 2],
+            unit: &'static str,
+        ) -> Result<(), ModelError> {
+            if (min..=max).contains(&value) {
                 Ok(())
             } else {
-                Err(ModelError::NotPositive { field, value })
+                Err(ModelError::OutOfBounds {
+                    field,
+                    value,
+                    min,
+                    max,
+                    unit,
+                })
             }
         }
-        positive("torso.mass_kg", self.torso.mass_kg)?;
-        positive("torso.radius_m", self.torso.radius_m)?;
-        positive("torso.length_m", self.torso.length_m)?;
-        positive("legs.mass_kg", self.legs.mass_kg)?;
-        positive("legs.radius_m", self.legs.radius_m)?;
-        positive("legs.length_m", self.legs.length_m)?;
-        positive("servos.accel_limit_rad_s2", self.servos.accel_limit_rad_s2)?;
-        positive("servos.leg_gear_ratio", self.servos.leg_gear_ratio)?;
+        const MASS_KG: [f64; 2] = [1e-3, 1e3];
+        const SIZE_M: [f64; 2] = [1e-3, 2.0];
+        within("torso.mass_kg", self.torso.mass_kg, MASS_KG, "kg")?;
+        within("torso.radius_m", self.torso.radius_m, SIZE_M, "m")?;
+        within("torso.length_m", self.torso.length_m, SIZE_M, "m")?;
+        within("legs.mass_kg", self.legs.mass_kg, MASS_KG, "kg")?;
+        within("legs.radius_m", self.legs.radius_m, SIZE_M, "m")?;
+        within("legs.length_m", self.legs.length_m, SIZE_M, "m")?;
+        let accel = self.servos.accel_limit_rad_s2;
+        within("servos.accel_limit_rad_s2", accel, [1.0, 1e6], "rad/s²")?;
+        let gear = self.servos.leg_gear_ratio;
+        within("servos.leg_gear_ratio", gear, [1e-2, 1e2], "")?;
         const RATE_FIELDS: [&str; 5] = [
             "servos.rate_limit_rad_s[0] (servo 2)",
             "servos.rate_limit_rad_s[1] (servo 3)",
@@ -168,7 +205,7 @@ impl RobotModel {
             "servos.rate_limit_rad_s[4] (servo 9)",
         ];
         for (field, &v) in RATE_FIELDS.iter().zip(&self.servos.rate_limit_rad_s) {
-            positive(field, v)?;
+            within(field, v, [1e-3, 1e3], "rad/s")?;
         }
         // Legs sit inside the torso's outline: R - r is the legs' lateral offset
         // and H - r the pivot's distance from the waist.
@@ -261,18 +298,18 @@ mod tests {
     fn bad_models_are_refused_by_field() {
         let mut m = RobotModel::paper();
         m.torso.mass_kg = 0.0;
-        assert_eq!(
+        assert!(matches!(
             m.validate(),
-            Err(ModelError::NotPositive {
+            Err(ModelError::OutOfBounds {
                 field: "torso.mass_kg",
-                value: 0.0
+                ..
             })
-        );
+        ));
         let mut m = RobotModel::paper();
         m.legs.radius_m = -0.01;
         assert!(matches!(
             m.validate(),
-            Err(ModelError::NotPositive {
+            Err(ModelError::OutOfBounds {
                 field: "legs.radius_m",
                 ..
             })
@@ -290,6 +327,24 @@ mod tests {
         m.servos.rate_limit_rad_s[3] = f64::NAN;
         let err = m.validate().unwrap_err().to_string();
         assert!(err.contains("servo 7"), "{err}");
+    }
+
+    #[test]
+    fn unphysical_models_are_refused_before_they_reach_the_solver() {
+        // A torso of 1e160 kg used to hang the solver, and 1e150 kg to fly a
+        // wrong flip without a word; a tiny torso was blamed on the legs with
+        // a 300-digit bound.
+        for mass in [1e150, 1e160, f64::INFINITY] {
+            let mut m = RobotModel::paper();
+            m.torso.mass_kg = mass;
+            let err = m.validate().unwrap_err().to_string();
+            assert!(err.starts_with("torso.mass_kg"), "{err}");
+        }
+        let mut m = RobotModel::paper();
+        m.torso.radius_m = 1e-300;
+        let err = m.validate().unwrap_err().to_string();
+        assert!(err.starts_with("torso.radius_m = 1e-300"), "{err}");
+        assert!(err.len() < 80, "{err}");
     }
 
     #[test]

@@ -193,7 +193,8 @@ fn flip_of(table: &ServoTable, release: &Release, h: f64) -> f64 {
 fn flip_converges_at_fourth_order() {
     // Spinning release, every servo at its own constant rate. Past the first
     // ramps and before any joint nears a limit there is no servo event, so the
-    // steps are uniform and the error must fall as h⁴.
+    // steps are uniform (10, 5 and 2.5 ms, the largest steps allowed) and the
+    // error must fall as h⁴.
     let model = RobotModel::paper();
     let mut f = Flight::new(&model, &spun_release(3), free_fall(1e-4)).unwrap();
     f.set_servo_rates(&[2.0, -1.5, 9.0, 1.0, -6.0]).unwrap();
@@ -206,7 +207,7 @@ fn flip_converges_at_fourth_order() {
         g.signed_flip_rad().to_degrees()
     };
     let reference = run(2000);
-    let errs: Vec<f64> = [4, 8, 16]
+    let errs: Vec<f64> = [20, 40, 80]
         .iter()
         .map(|&n| (run(n) - reference).abs())
         .collect();

@@ -149,7 +149,145 @@ impl Default for Curriculum {
     }
 }
 
+/// A flag's value outside what it can mean.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("--{flag} = {value} must be {bound}")]
+pub struct ConfigError {
+    pub flag: &'static str,
+    pub value: String,
+    pub bound: &'static str,
+}
+
+/// Check `value` against `ok`, naming the flag.
+fn check<T: std::fmt::Display>(
+    flag: &'static str,
+    value: T,
+    ok: bool,
+    bound: &'static str,
+) -> Result<(), ConfigError> {
+    match ok {
+        true => Ok(()),
+        false => Err(ConfigError {
+            flag,
+            value: value.to_string(),
+            bound,
+        }),
+    }
+}
+
+/// The most environments a run may have: a rollout of 1024 × 256 steps is
+/// already 262k steps a update.
+pub const MAX_ENVS: usize = 1024;
+
 impl PpoConfig {
+    /// Refuse values no run can mean, naming the flag.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let finite_pos = |v: f64| v > 0.0 && v.is_finite();
+        check(
+            "total-steps",
+            self.total_steps,
+            self.total_steps >= 1,
+            ">= 1",
+        )?;
+        check(
+            "num-steps",
+            self.num_steps,
+            (1..=100_000).contains(&self.num_steps),
+            "in [1, 100000]",
+        )?;
+        check(
+            "learning-rate",
+            self.learning_rate,
+            finite_pos(self.learning_rate) && self.learning_rate <= 1.0,
+            "in (0, 1]",
+        )?;
+        check(
+            "gamma",
+            self.gamma,
+            self.gamma > 0.0 && self.gamma <= 1.0,
+            "in (0, 1]",
+        )?;
+        check(
+            "gae-lambda",
+            self.gae_lambda,
+            (0.0..=1.0).contains(&self.gae_lambda),
+            "in [0, 1]",
+        )?;
+        check(
+            "num-minibatches",
+            self.num_minibatches,
+            self.num_minibatches >= 1,
+            ">= 1",
+        )?;
+        check(
+            "update-epochs",
+            self.update_epochs,
+            (1..=1000).contains(&self.update_epochs),
+            "in [1, 1000]",
+        )?;
+        check(
+            "clip-coef",
+            self.clip_coef,
+            finite_pos(self.clip_coef) && self.clip_coef <= 10.0,
+            "in (0, 10]",
+        )?;
+        check(
+            "ent-coef",
+            self.ent_coef,
+            self.ent_coef >= 0.0 && self.ent_coef.is_finite(),
+            ">= 0 and finite",
+        )?;
+        check(
+            "bound-coef",
+            self.bound_coef,
+            self.bound_coef >= 0.0 && self.bound_coef.is_finite(),
+            ">= 0 and finite",
+        )?;
+        check(
+            "vf-coef",
+            self.vf_coef,
+            self.vf_coef >= 0.0 && self.vf_coef.is_finite(),
+            ">= 0 and finite",
+        )?;
+        check(
+            "max-grad-norm",
+            self.max_grad_norm,
+            finite_pos(self.max_grad_norm),
+            "> 0 and finite",
+        )?;
+        check(
+            "target-kl",
+            self.target_kl,
+            self.target_kl >= 0.0 && self.target_kl.is_finite(),
+            ">= 0 and finite (0: off)",
+        )?;
+        check(
+            "hidden",
+            self.hidden,
+            (1..=4096).contains(&self.hidden),
+            "in [1, 4096]",
+        )?;
+        check(
+            "init-log-std",
+            self.init_log_std,
+            (-20.0..=5.0).contains(&self.init_log_std),
+            "in [-20, 5]",
+        )?;
+        check(
+            "obs-clip",
+            self.obs_clip,
+            finite_pos(self.obs_clip),
+            "> 0 and finite",
+        )?;
+        check(
+            "adam-eps",
+            self.adam_eps,
+            finite_pos(self.adam_eps) && self.adam_eps < 1.0,
+            "in (0, 1)",
+        )?;
+        Ok(())
+    }
+
     /// Updates in a run of `n_envs` environments.
     pub fn num_updates(&self, n_envs: usize) -> u64 {
         self.total_steps.div_ceil((n_envs * self.num_steps) as u64)
@@ -158,6 +296,31 @@ impl PpoConfig {
 
 /// The curricula: each weight at update `update` of `updates`.
 impl Curriculum {
+    /// Refuse values no run can mean, naming the flag.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let weights = [
+            ("energy-weight-start", self.energy_weight_start),
+            ("energy-weight-end", self.energy_weight_end),
+            ("ready-weight-start", self.ready_weight_start),
+            ("ready-weight-end", self.ready_weight_end),
+        ];
+        for (flag, v) in weights {
+            check(flag, v, (0.0..=1e6).contains(&v), "in [0, 1e6]")?;
+        }
+        for (flag, v) in [
+            ("ready-ramp", self.ready_ramp),
+            ("spread-ramp", self.spread_ramp),
+        ] {
+            check(
+                flag,
+                v,
+                (0.0..=1.0).contains(&v),
+                "in [0, 1] (a fraction of the run)",
+            )?;
+        }
+        Ok(())
+    }
+
     /// A weight going linearly from `start` to `end` over the first `over`
     /// fraction of the updates, then holding.
     fn ramp(start: f64, end: f64, over: f64, update: u64, updates: u64) -> f64 {
@@ -200,7 +363,7 @@ impl Curriculum {
 }
 
 /// A whole training run's config: what a preset's recipe fixes.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunConfig {
     pub preset: Preset,
     pub model: RobotModel,
@@ -215,6 +378,32 @@ pub struct RunConfig {
 }
 
 impl RunConfig {
+    /// Refuse a run no one can mean, naming the flag.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.train.ppo.validate()?;
+        self.train.curriculum.validate()?;
+        check(
+            "envs",
+            self.envs,
+            (1..=MAX_ENVS).contains(&self.envs),
+            "in [1, 1024]",
+        )?;
+        let r = &self.reward;
+        check(
+            "precise-scale",
+            r.precise_scale_deg,
+            r.precise_scale_deg > 0.0 && r.precise_scale_deg <= 180.0,
+            "in (0, 180] degrees",
+        )?;
+        check(
+            "precise-tolerance",
+            r.precise_tolerance_deg,
+            (0.0..=180.0).contains(&r.precise_tolerance_deg),
+            "in [0, 180] degrees",
+        )?;
+        Ok(())
+    }
+
     /// The `paper` preset: the model's exact drop, every default as declared.
     pub fn paper() -> Self {
         RunConfig {

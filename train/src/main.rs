@@ -7,13 +7,18 @@ use cat_env::{Preset, RobotModel};
 use cat_train::config::{RunConfig, TrainConfig};
 use cat_train::ppo::Trainer;
 use cat_train::report::write_report;
-use cat_train::run::{resume, save_checkpoint, EpisodeMeans, RunLog};
+use cat_train::run::{resume, save_checkpoint, EpisodeMeans, RunDir, RunLog};
 use clap::Parser;
 use std::path::PathBuf;
 use std::time::Instant;
 
 #[derive(Parser)]
-#[command(name = "train", version, about = "PPO for the free-falling cat robot")]
+#[command(
+    name = "train",
+    version,
+    about = "PPO for the free-falling cat robot",
+    allow_negative_numbers = true
+)]
 struct Cli {
     /// Parallel environments (16 with `--preset robust`).
     #[arg(long, default_value_t = 2)]
@@ -57,7 +62,24 @@ struct Cli {
     precise_scale: f64,
     #[command(flatten)]
     train: TrainConfig,
+    /// With --resume: the --total-steps given on the command line.
+    #[arg(skip)]
+    resumed_total_steps: Option<u64>,
 }
+
+/// The flags a `--resume` may be given with: the rest are the run's own,
+/// recorded in its folder.
+const RESUME_FLAGS: [&str; 6] = [
+    "resume",
+    "total_steps",
+    "threads",
+    "quiet",
+    "checkpoint_every",
+    "eval_episodes",
+];
+
+/// The most releases of the final evaluation: a million take about a minute.
+const MAX_EVAL_EPISODES: usize = 1_000_000;
 
 /// The command line, and the run it asks for: the preset's recipe
 /// ([`RunConfig::of`]), with every flag given on the command line winning.
@@ -66,6 +88,36 @@ fn parse_cli() -> Result<(Cli, RunConfig)> {
     let matches = Cli::command().get_matches();
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let given = |id: &str| matches.value_source(id) == Some(ValueSource::CommandLine);
+    if cli.resume.is_some() {
+        let cmd = Cli::command();
+        let mut refused: Vec<String> = cmd
+            .get_arguments()
+            .map(|a| a.get_id().as_str())
+            .filter(|id| given(id) && !RESUME_FLAGS.contains(id))
+            .map(|id| format!("--{}", id.replace('_', "-")))
+            .collect();
+        refused.sort();
+        anyhow::ensure!(
+            refused.is_empty(),
+            "--resume continues the run as its folder records it: {} cannot change (only --total-steps, --threads, --quiet, --checkpoint-every and --eval-episodes can)",
+            refused.join(", ")
+        );
+    }
+    anyhow::ensure!(
+        cli.checkpoint_every >= 1,
+        "--checkpoint-every = 0 must be >= 1 (updates between checkpoints)"
+    );
+    anyhow::ensure!(
+        (1..=MAX_EVAL_EPISODES).contains(&cli.eval_episodes),
+        "--eval-episodes = {} must be in [1, {MAX_EVAL_EPISODES}]",
+        cli.eval_episodes
+    );
+    if let Some(t) = cli.threads {
+        anyhow::ensure!(
+            (1..=256).contains(&t),
+            "--threads = {t} must be in [1, 256]"
+        );
+    }
     let mut run = RunConfig::of(cli.preset);
     // The hyperparameters field by field (clap's ids are the field names).
     let mut recipe = serde_json::to_value(&run.train)?;
@@ -88,8 +140,11 @@ fn parse_cli() -> Result<(Cli, RunConfig)> {
     }
     run.seed = cli.seed;
     if let Some(p) = &cli.model {
-        run.model = RobotModel::load(p)?;
+        run.model = RobotModel::load(p).with_context(|| format!("loading {}", p.display()))?;
     }
+    run.validate()?;
+    let mut cli = cli;
+    cli.resumed_total_steps = given("total_steps").then_some(run.train.ppo.total_steps);
     Ok((cli, run))
 }
 
@@ -112,20 +167,18 @@ fn run(cli: Cli, run_cfg: RunConfig) -> Result<()> {
             .unwrap_or(1)
     });
     let (mut trainer, dir) = match &cli.resume {
-        Some(dir) => (resume(dir, threads)?, dir.clone()),
+        Some(path) => {
+            let dir = RunDir::open(path)?;
+            let total_steps = cli.resumed_total_steps;
+            let (trainer, _restarted) = resume(&dir, threads, total_steps)?;
+            (trainer, dir)
+        }
         None => {
-            let dir = cli.out.clone().unwrap_or_else(|| {
+            let path = cli.out.clone().unwrap_or_else(|| {
                 PathBuf::from("runs").join(chrono::Local::now().format("%Y%m%d-%H%M%S").to_string())
             });
-            anyhow::ensure!(
-                !dir.join("checkpoints").exists(),
-                "{} already holds a run: use --resume {} or another --out",
-                dir.display(),
-                dir.display()
-            );
-            std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-            let trainer = Trainer::new(&run_cfg, threads)?;
-            (trainer, dir)
+            let dir = RunDir::create(&path, &run_cfg)?;
+            (Trainer::new(&run_cfg, threads)?, dir)
         }
     };
     let total = trainer.num_updates();
@@ -135,9 +188,9 @@ fn run(cli: Cli, run_cfg: RunConfig) -> Result<()> {
         trainer.envs.num_envs(),
         total,
         trainer.envs.num_envs() * trainer.cfg.ppo.num_steps,
-        dir.display()
+        dir.path.display()
     );
-    let mut log = RunLog::open(&dir)?;
+    let mut log = RunLog::open(&dir.path, trainer.update)?;
     let bar = if cli.quiet {
         indicatif::ProgressBar::hidden()
     } else {
@@ -170,7 +223,7 @@ fn run(cli: Cli, run_cfg: RunConfig) -> Result<()> {
             ));
         }
         if trainer.update % cli.checkpoint_every == 0 || trainer.update == total {
-            save_checkpoint(&trainer, &dir)?;
+            save_checkpoint(&trainer, &dir.path)?;
         }
     }
     bar.finish_and_clear();
@@ -182,7 +235,7 @@ fn run(cli: Cli, run_cfg: RunConfig) -> Result<()> {
         (trainer.global_step - start_step) as f64 / wall.max(1e-9)
     );
     drop(log);
-    let report = write_report(&trainer.policy()?, &dir, cli.eval_episodes, wall)?;
+    let report = write_report(&trainer.policy()?, &dir.path, cli.eval_episodes, wall)?;
     println!("{report}");
     Ok(())
 }

@@ -103,6 +103,8 @@ pub struct UpdateStats {
 impl Trainer {
     /// A fresh trainer for `run`, its environments on `threads` threads.
     pub fn new(run: &RunConfig, threads: usize) -> Result<Self> {
+        run.validate()?;
+        anyhow::ensure!(threads >= 1, "--threads = 0 must be >= 1");
         let (cfg, n_envs) = (run.train.clone(), run.envs);
         let ppo = &cfg.ppo;
         anyhow::ensure!(n_envs >= 1, "--envs must be at least 1");

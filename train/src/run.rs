@@ -2,12 +2,19 @@
 //!
 //! ```text
 //! runs/<name>/
+//!   .lock                          held (an OS file lock) by the run using the folder
+//!   run.json                       the run's config, so that it can always restart
 //!   events.out.tfevents.*          TensorBoard scalars
 //!   progress.csv                   one row per update (the learning curve)
 //!   checkpoints/update-NNNNNN/     policy.safetensors, optimizer.safetensors, checkpoint.json
 //!   checkpoints/latest             the newest checkpoint's folder name
 //!   report.md, *.png               the verdict against the paper and the baselines
 //! ```
+//!
+//! A fresh run takes only an empty (or new) folder, so nothing of the user's
+//! is overwritten; one folder serves one run at a time (the lock names the
+//! holder's pid); and a folder is always resumable: from its latest complete
+//! checkpoint, or from the start (`run.json`) if none was completed.
 
 use crate::config::{RunConfig, TrainConfig};
 use crate::nn::{Adam, Net, RunningMeanStd};
@@ -23,11 +30,95 @@ use rand::SeedableRng;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
+/// The lock file of a run folder.
+pub const LOCK_FILE: &str = ".lock";
+/// The run's config, written when it starts.
+pub const RUN_FILE: &str = "run.json";
+
+/// A run folder held by this process: an exclusive OS lock on its
+/// [`LOCK_FILE`], released when the `RunDir` drops or the process dies.
+pub struct RunDir {
+    pub path: PathBuf,
+    _lock: std::fs::File,
+}
+
+impl RunDir {
+    fn lock(path: &Path) -> Result<std::fs::File> {
+        let lock_path = path.join(LOCK_FILE);
+        let mut f = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&lock_path)
+            .with_context(|| format!("opening {}", lock_path.display()))?;
+        match f.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let holder = std::fs::read_to_string(&lock_path).unwrap_or_default();
+                anyhow::bail!(
+                    "{} is in use by another train run ({}): wait for it, or use another --out",
+                    path.display(),
+                    holder.trim()
+                );
+            }
+            Err(std::fs::TryLockError::Error(e)) => {
+                return Err(e).with_context(|| format!("locking {}", lock_path.display()))
+            }
+        }
+        f.set_len(0)?;
+        write!(f, "pid {}", std::process::id())
+            .with_context(|| format!("writing {}", lock_path.display()))?;
+        Ok(f)
+    }
+
+    /// A new run in `path`, which must be empty or not exist yet; `run` is
+    /// recorded in [`RUN_FILE`].
+    pub fn create(path: &Path, run: &RunConfig) -> Result<Self> {
+        std::fs::create_dir_all(path).with_context(|| format!("creating {}", path.display()))?;
+        let lock = Self::lock(path)?;
+        let mut held: Vec<String> = std::fs::read_dir(path)
+            .with_context(|| format!("reading {}", path.display()))?
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n != LOCK_FILE)
+            .collect();
+        held.sort();
+        if !held.is_empty() {
+            anyhow::bail!(
+                "{} already holds {}: use --resume {} to continue its run, or another --out",
+                path.display(),
+                held.join(", "),
+                path.display()
+            );
+        }
+        let file = path.join(RUN_FILE);
+        write_atomic(&file, &serde_json::to_vec_pretty(run)?)
+            .with_context(|| format!("writing {}", file.display()))?;
+        Ok(RunDir {
+            path: path.to_path_buf(),
+            _lock: lock,
+        })
+    }
+
+    /// An existing run folder, to resume.
+    pub fn open(path: &Path) -> Result<Self> {
+        anyhow::ensure!(path.is_dir(), "{}: no such run folder", path.display());
+        Ok(RunDir {
+            _lock: Self::lock(path)?,
+            path: path.to_path_buf(),
+        })
+    }
+}
+
 /// Logs of a run: TensorBoard events and `progress.csv`.
 pub struct RunLog {
     tb: EventWriter,
     csv: std::fs::File,
 }
+
+/// How many columns `progress.csv` has.
+pub const PROGRESS_COLUMNS: usize = 21;
 
 /// The columns of `progress.csv`.
 pub const PROGRESS_HEADER: &str = "update,global_step,episodes,episodic_return,episodic_length,flip_deg,tilt_front_deg,tilt_back_deg,energy_j,w1_j,w2_j,w7_j,success_rate,policy_loss,value_loss,entropy,approx_kl,clip_fraction,explained_variance,learning_rate,steps_per_second";
@@ -72,19 +163,35 @@ impl EpisodeMeans {
 }
 
 impl RunLog {
-    /// Open the logs of `dir` (appending to `progress.csv` on resume).
-    pub fn open(dir: &Path) -> Result<Self> {
+    /// Open the logs of `dir` for a trainer at update `update`: `progress.csv`
+    /// keeps its whole rows of earlier updates (a torn last row, or rows past
+    /// the checkpoint a resume starts from, are cut) and is appended to.
+    pub fn open(dir: &Path, update: u64) -> Result<Self> {
         let tb = EventWriter::new(dir)
             .with_context(|| format!("creating TensorBoard events in {}", dir.display()))?;
         let path = dir.join("progress.csv");
-        let fresh = !path.exists();
-        let mut csv = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&path)?;
-        if fresh {
-            writeln!(csv, "{PROGRESS_HEADER}")?;
+        let old = match std::fs::read_to_string(&path) {
+            Ok(text) => text,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+            Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+        };
+        let mut keep = format!("{PROGRESS_HEADER}\n");
+        for line in old.split_inclusive('\n').skip(1) {
+            let whole = line.ends_with('\n') && line.split(',').count() == PROGRESS_COLUMNS;
+            let row_update = line.split(',').next().and_then(|u| u.parse::<u64>().ok());
+            match (whole, row_update) {
+                (true, Some(u)) if u <= update => keep.push_str(line),
+                _ => break,
+            }
         }
+        if keep != old {
+            write_atomic(&path, keep.as_bytes())
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+        let csv = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .with_context(|| format!("opening {}", path.display()))?;
         Ok(RunLog { tb, csv })
     }
 
@@ -127,9 +234,9 @@ impl RunLog {
             self.tb.scalar(tag, v as f32, step)?;
         }
         self.tb.flush()?;
-        writeln!(
-            self.csv,
-            "{},{},{},{:.6},{:.3},{:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:.5},{:.4},{:.6},{:.6},{:.6},{:.6},{:.5},{:.5},{:.3e},{:.1}",
+        // One whole row per write, so a kill cannot tear it.
+        let row = format!(
+            "{},{},{},{:.6},{:.3},{:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:.5},{:.4},{:.6},{:.6},{:.6},{:.6},{:.5},{:.5},{:.3e},{:.1}\n",
             t.update,
             step,
             e.count,
@@ -151,8 +258,10 @@ impl RunLog {
             u.explained_variance,
             u.learning_rate,
             sps
-        )?;
-        self.csv.flush()?;
+        );
+        self.csv
+            .write_all(row.as_bytes())
+            .context("appending to progress.csv")?;
         Ok(())
     }
 }
@@ -205,10 +314,44 @@ pub fn save_checkpoint(t: &Trainer, run_dir: &Path) -> Result<PathBuf> {
     Ok(target)
 }
 
-/// Rebuild a trainer from a run folder's latest checkpoint, on `threads` env threads.
-pub fn resume(run_dir: &Path, threads: usize) -> Result<Trainer> {
-    let ck = resolve_checkpoint(run_dir)?;
-    let policy = LearnedPolicy::load(&ck)?;
+/// A run folder's trainer, to go on with: from its latest complete
+/// checkpoint, or (none was completed: a crash during the first save) from
+/// the start of the run its [`RUN_FILE`] records. `total_steps` extends (or
+/// shortens) the run. Returns the trainer and whether it restarted.
+pub fn resume(dir: &RunDir, threads: usize, total_steps: Option<u64>) -> Result<(Trainer, bool)> {
+    let run_file = dir.path.join(RUN_FILE);
+    let mut t = match resolve_checkpoint(&dir.path) {
+        Ok(ck) => from_checkpoint(&ck, threads)?,
+        Err(e) if run_file.is_file() => {
+            let text = std::fs::read_to_string(&run_file)
+                .with_context(|| format!("reading {}", run_file.display()))?;
+            let mut run: RunConfig = serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a run config", run_file.display()))?;
+            if let Some(n) = total_steps {
+                run.train.ppo.total_steps = n;
+            }
+            eprintln!(
+                "{} has no complete checkpoint ({e}): starting its run from the beginning",
+                dir.path.display()
+            );
+            return Ok((Trainer::new(&run, threads)?, true));
+        }
+        Err(e) => return Err(e.into()),
+    };
+    if let Some(n) = total_steps {
+        anyhow::ensure!(
+            n > t.global_step,
+            "--total-steps = {n} must be more than the {} steps already trained",
+            t.global_step
+        );
+        t.cfg.ppo.total_steps = n;
+    }
+    Ok((t, false))
+}
+
+/// Rebuild a trainer from a checkpoint folder, on `threads` env threads.
+fn from_checkpoint(ck: &Path, threads: usize) -> Result<Trainer> {
+    let policy = LearnedPolicy::load(ck)?;
     let cfg: TrainConfig = serde_json::from_value(policy.meta.hyperparameters.clone())
         .with_context(|| format!("{}: hyperparameters are not this trainer's", ck.display()))?;
     let st = &policy.meta.trainer_state;

@@ -4,7 +4,9 @@ use cat_env::Preset;
 use cat_policies::LearnedPolicy;
 use cat_train::config::{PpoConfig, RunConfig, TrainConfig};
 use cat_train::ppo::Trainer;
-use cat_train::run::{resume, save_checkpoint};
+use cat_train::run::{resume, save_checkpoint, RunDir, RUN_FILE};
+use std::path::Path;
+use std::process::{Command, Stdio};
 
 fn small() -> PpoConfig {
     PpoConfig {
@@ -68,7 +70,9 @@ fn a_checkpoint_resumes_with_its_optimiser_state() {
     save_checkpoint(&t, dir.path()).unwrap();
     // A crash mid-write leaves a temporary folder: it must not be taken for a checkpoint.
     std::fs::create_dir_all(dir.path().join("checkpoints").join(".update-000003.tmp-1")).unwrap();
-    let r = resume(dir.path(), 1).unwrap();
+    let held = RunDir::open(dir.path()).unwrap();
+    let (r, restarted) = resume(&held, 1, None).unwrap();
+    assert!(!restarted);
     assert_eq!(r.update, 2);
     assert_eq!(r.global_step, t.global_step);
     assert_eq!(r.adam.step, t.adam.step);
@@ -90,7 +94,8 @@ fn a_checkpoint_resumes_with_its_optimiser_state() {
 #[test]
 fn resuming_from_a_folder_without_a_checkpoint_is_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let err = match resume(dir.path(), 1) {
+    let held = RunDir::open(dir.path()).unwrap();
+    let err = match resume(&held, 1, None) {
         Err(e) => format!("{e:#}"),
         Ok(_) => panic!("an empty folder resumed"),
     };
@@ -101,7 +106,7 @@ fn resuming_from_a_folder_without_a_checkpoint_is_refused() {
         "update-000009",
     )
     .unwrap();
-    let err = format!("{:#}", resume(dir.path(), 1).err().unwrap());
+    let err = format!("{:#}", resume(&held, 1, None).err().unwrap());
     assert!(err.contains("holds no checkpoint.json"), "{err}");
 }
 
@@ -253,4 +258,154 @@ fn the_robust_preset_brings_its_recipe_and_the_command_line_still_wins() {
         })
         .unwrap()
     );
+}
+
+/// The `train` binary on `args`, its exit status and stderr.
+fn train(args: &[&str], out: &Path) -> (bool, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_train"))
+        .args(["--quiet", "--threads", "1", "--eval-episodes", "2"])
+        .args(args)
+        .arg(out)
+        .stdout(Stdio::null())
+        .output()
+        .unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+const TINY: [&str; 4] = ["--total-steps", "256", "--num-steps", "64"];
+
+#[test]
+fn a_fresh_run_never_takes_a_folder_that_holds_anything() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("report.md"), "the user's").unwrap();
+    let (ok, err) = train(&[&TINY[..], &["--out"]].concat(), &out);
+    assert!(!ok && err.contains("already holds report.md"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(out.join("report.md")).unwrap(),
+        "the user's"
+    );
+    // And a finished run's folder cannot be run into again either.
+    let fresh = dir.path().join("fresh");
+    assert!(train(&[&TINY[..], &["--out"]].concat(), &fresh).0);
+    let (ok, err) = train(&[&TINY[..], &["--out"]].concat(), &fresh);
+    assert!(!ok && err.contains("use --resume"), "{err}");
+}
+
+#[test]
+fn a_second_run_on_a_held_folder_is_told_who_holds_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut first = Command::new(env!("CARGO_BIN_EXE_train"))
+        .args([
+            "--total-steps",
+            "100000000",
+            "--quiet",
+            "--threads",
+            "1",
+            "--out",
+        ])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait until the first run holds the folder (its progress begins).
+    let t0 = std::time::Instant::now();
+    while !out.join("progress.csv").exists() {
+        assert!(t0.elapsed().as_secs() < 60, "the first run never started");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let (ok, err) = train(&["--resume"], &out);
+    let pid = first.id();
+    first.kill().unwrap();
+    first.wait().unwrap();
+    assert!(!ok, "a second run went on beside the first");
+    assert!(
+        err.contains("in use by another train run") && err.contains(&format!("pid {pid}")),
+        "{err}"
+    );
+    // Killed, the first run's lock is gone with it.
+    assert!(RunDir::open(&out).is_ok());
+}
+
+#[test]
+fn a_run_killed_before_its_first_checkpoint_restarts_from_the_beginning() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let run = RunConfig {
+        train: TrainConfig {
+            ppo: PpoConfig {
+                total_steps: 256,
+                num_steps: 64,
+                ..PpoConfig::default()
+            },
+            ..TrainConfig::default()
+        },
+        ..RunConfig::paper()
+    };
+    // What a kill -9 during the first save leaves: the run's config, a torn
+    // progress row, a half-written checkpoint folder and no `latest`.
+    drop(RunDir::create(&out, &run).unwrap());
+    let header = cat_train::run::PROGRESS_HEADER;
+    std::fs::write(out.join("progress.csv"), format!("{header}\n1,128,4,-3.2")).unwrap();
+    std::fs::create_dir_all(out.join("checkpoints/.update-000001.tmp-99")).unwrap();
+    let (ok, err) = train(&["--resume"], &out);
+    assert!(ok, "{err}");
+    assert!(err.contains("starting its run from the beginning"), "{err}");
+    let progress = std::fs::read_to_string(out.join("progress.csv")).unwrap();
+    let rows: Vec<&str> = progress.lines().collect();
+    assert_eq!(rows[0], header);
+    // Whole rows only, one per update, the torn one gone.
+    assert_eq!(rows.len(), 1 + 2, "{progress}");
+    assert!(rows[1..]
+        .iter()
+        .all(|r| r.split(',').count() == cat_train::run::PROGRESS_COLUMNS));
+    assert!(rows[1].starts_with("1,128,") && rows[2].starts_with("2,256,"));
+    assert!(out.join(RUN_FILE).is_file() && LearnedPolicy::load(&out).is_ok());
+}
+
+#[test]
+fn resume_cuts_progress_back_to_its_checkpoint_and_takes_only_flags_that_can_change() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    assert!(
+        train(
+            &[&TINY[..], &["--checkpoint-every", "1", "--out"]].concat(),
+            &out
+        )
+        .0
+    );
+    // Rows past the checkpoint (a crash after logging, before saving) are cut.
+    let path = out.join("progress.csv");
+    let before = std::fs::read_to_string(&path).unwrap();
+    let ghost = before.lines().last().unwrap().replacen("2,", "3,", 1);
+    std::fs::write(&path, format!("{before}{ghost}\n")).unwrap();
+    for flags in [
+        &["--envs", "4"][..],
+        &["--preset", "robust"],
+        &["--learning-rate", "1e-4"],
+        &["--seed", "5"],
+    ] {
+        let (ok, err) = train(&[flags, &["--resume"]].concat(), &out);
+        assert!(
+            !ok && err.contains(&flags[0].to_string()) && err.contains("cannot change"),
+            "{flags:?}: {err}"
+        );
+    }
+    // --total-steps extends the run.
+    let (ok, err) = train(&["--total-steps", "512", "--resume"], &out);
+    assert!(ok, "{err}");
+    let rows: Vec<u64> = std::fs::read_to_string(&path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(rows, (1..=4).collect::<Vec<_>>());
+    assert_eq!(LearnedPolicy::load(&out).unwrap().meta.global_step, 512);
 }
