@@ -275,9 +275,11 @@ impl RobotModel {
 
     /// Save the model as TOML.
     pub fn save(&self, path: &Path) -> Result<(), ModelError> {
-        std::fs::write(path, self.to_toml_string()).map_err(|e| ModelError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
+        crate::io::write_atomic(path, self.to_toml_string().as_bytes()).map_err(|e| {
+            ModelError::Io {
+                path: path.display().to_string(),
+                message: e.to_string(),
+            }
         })
     }
 }

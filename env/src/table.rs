@@ -119,6 +119,33 @@ impl ServoTable {
         }
     }
 
+    /// What flying this table on `model` will assume that the table does not
+    /// say: commands past a servo's rate limit are held to it, and the servos
+    /// rest before the first row. One line per assumption, for stderr.
+    pub fn assumptions(&self, model: &crate::model::RobotModel) -> Vec<String> {
+        let mut out = Vec::new();
+        if self.times_s[0] > 0.0 {
+            out.push(format!(
+                "the table's first row is at t_s = {} s: the servos are commanded to rest before it",
+                self.times_s[0]
+            ));
+        }
+        let limits = model.servos.rate_limit_rad_s;
+        for j in 0..5 {
+            let over = (0..self.len()).find(|&k| self.rates[k][j].abs() > limits[j]);
+            if let Some(k) = over {
+                out.push(format!(
+                    "line {}: {} = {} rad/s is past the servo's limit: held to ±{} rad/s (and so is every such row)",
+                    k + 2,
+                    COLUMNS[j + 1],
+                    crate::model::readable(self.rates[k][j]),
+                    limits[j]
+                ));
+            }
+        }
+        out
+    }
+
     /// Number of rows.
     pub fn len(&self) -> usize {
         self.times_s.len()
@@ -131,6 +158,8 @@ impl ServoTable {
 
     /// Parse the CSV format, refusing a malformed file with its line number.
     pub fn from_csv_str(text: &str) -> Result<Self, TableError> {
+        // A UTF-8 byte-order mark (spreadsheets write one) is not part of the header.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let mut lines = text.lines();
         let header = lines.next().unwrap_or("").trim();
         if header != TABLE_HEADER {
@@ -297,6 +326,24 @@ mod tests {
         assert_eq!(ServoTable::from_csv_str(&t.to_csv_string()).unwrap(), t);
         assert_eq!(t.command_at(0.2)[3], -7.48);
         assert_eq!(t.command_at(0.5), [0.0; 5]);
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_read_past_and_assumptions_are_said() {
+        let text = format!("\u{feff}{TABLE_HEADER}\n0.1,1e300,0,0,0,0\n");
+        let t = ServoTable::from_csv_str(&text).unwrap();
+        let said = t.assumptions(&crate::model::RobotModel::paper());
+        assert_eq!(said.len(), 2, "{said:?}");
+        assert!(said[0].contains("first row is at t_s = 0.1"), "{}", said[0]);
+        assert!(
+            said[1].contains("servo2 = 1e300") && said[1].contains("±15"),
+            "{}",
+            said[1]
+        );
+        let fine = ServoTable::new(vec![0.0], vec![[1.0; 5]]).unwrap();
+        assert!(fine
+            .assumptions(&crate::model::RobotModel::paper())
+            .is_empty());
     }
 
     #[test]

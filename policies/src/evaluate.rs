@@ -190,21 +190,54 @@ pub fn evaluate_many(
     seed: u64,
     opts: RunOptions,
 ) -> anyhow::Result<Vec<Episode>> {
-    (0..n)
-        .into_par_iter()
-        .map(|i| run_episode(policy, cfg, derive_seed(seed, i as u64), opts))
-        .collect()
+    let mut all = Vec::with_capacity(n);
+    evaluate_in_chunks(policy, cfg, n, seed, opts, |_, chunk| {
+        all.extend(chunk);
+        Ok(())
+    })?;
+    Ok(all)
+}
+
+/// How many releases [`evaluate_in_chunks`] runs at a time.
+pub const CHUNK: usize = 4096;
+
+/// The releases of [`evaluate_many`], handed to `each` a chunk at a time, in
+/// order, with the index of the chunk's first release: many releases need
+/// never hold an [`Episode`] each.
+pub fn evaluate_in_chunks(
+    policy: &dyn Policy,
+    cfg: &EnvConfig,
+    n: usize,
+    seed: u64,
+    opts: RunOptions,
+    mut each: impl FnMut(usize, Vec<Episode>) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    for first in (0..n).step_by(CHUNK) {
+        let chunk = (first..(first + CHUNK).min(n))
+            .into_par_iter()
+            .map(|i| run_episode(policy, cfg, derive_seed(seed, i as u64), opts))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        each(first, chunk)?;
+    }
+    Ok(())
 }
 
 /// One CSV row per episode: the release (roll away from upside down and
 /// pitch, degrees, as z-y-x Euler angles of S's attitude; spin, rad/s, world
 /// frame; masses, kg), then the outcome.
 pub fn episodes_csv(episodes: &[Episode]) -> String {
-    let mut out = String::from(
-        "episode,drop_height_m,roll_deg,pitch_deg,spin_x_rad_s,spin_y_rad_s,spin_z_rad_s,torso_kg,legs_kg,\
-         flip_deg,tilt_front_deg,tilt_back_deg,landing_ready,success,energy_j,w1_j,w2_j,w7_j,t_end_s,first_contact\n",
-    );
-    for (i, e) in episodes.iter().enumerate() {
+    EPISODES_CSV_HEADER.to_string() + &episodes_csv_rows(0, episodes)
+}
+
+/// The header line of [`episodes_csv`].
+pub const EPISODES_CSV_HEADER: &str = "episode,drop_height_m,roll_deg,pitch_deg,spin_x_rad_s,spin_y_rad_s,spin_z_rad_s,torso_kg,legs_kg,\
+     flip_deg,tilt_front_deg,tilt_back_deg,landing_ready,success,energy_j,w1_j,w2_j,w7_j,t_end_s,first_contact\n";
+
+/// The rows of [`episodes_csv`] for `episodes`, the first numbered `first`.
+pub fn episodes_csv_rows(first: usize, episodes: &[Episode]) -> String {
+    let mut out = String::new();
+    for (k, e) in episodes.iter().enumerate() {
+        let i = first + k;
         let (x, r, m) = (&e.summary, &e.start.release, &e.start.model);
         let (roll, pitch, _) = r.attitude.euler_angles();
         // Roll away from 180°, wrapped to (−180°, 180°].
@@ -283,9 +316,14 @@ pub struct EvalStats {
 
 impl EvalStats {
     pub fn of(episodes: &[Episode]) -> EvalStats {
-        let s: Vec<&FlightSummary> = episodes.iter().map(|e| &e.summary).collect();
+        let s: Vec<FlightSummary> = episodes.iter().map(|e| e.summary).collect();
+        Self::of_flights(&s)
+    }
+
+    /// The statistics of the flights of many episodes.
+    pub fn of_flights(s: &[FlightSummary]) -> EvalStats {
         let d = |f: &dyn Fn(&FlightSummary) -> f64| {
-            Distribution::of(&s.iter().map(|x| f(x)).collect::<Vec<_>>())
+            Distribution::of(&s.iter().map(f).collect::<Vec<_>>())
         };
         let n = s.len() as f64;
         EvalStats {

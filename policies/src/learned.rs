@@ -136,6 +136,83 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> CheckpointError {
     }
 }
 
+impl CheckpointMeta {
+    /// Why these fields cannot describe a policy this code can run, naming
+    /// the field: every field is either used or refused, never ignored.
+    pub fn check(&self) -> Result<(), String> {
+        let field = |name: &str, why: String| Err(format!("{name}: {why}"));
+        if self.format != CHECKPOINT_FORMAT {
+            return field(
+                "format",
+                format!("`{}` is not `{CHECKPOINT_FORMAT}`", self.format),
+            );
+        }
+        if self.obs_dim != OBS_DIM || self.act_dim != ACT_DIM {
+            return field(
+                "obs_dim, act_dim",
+                format!(
+                    "{} and {} are not this environment's {OBS_DIM} and {ACT_DIM}",
+                    self.obs_dim, self.act_dim
+                ),
+            );
+        }
+        if self.activation != "tanh" {
+            return field(
+                "activation",
+                format!("`{}`: only tanh is implemented", self.activation),
+            );
+        }
+        if self.hidden.is_empty() || self.hidden.iter().any(|h| !(1..=4096).contains(h)) {
+            return field(
+                "hidden",
+                format!("{:?}: each width must be in [1, 4096]", self.hidden),
+            );
+        }
+        if !(self.obs_clip > 0.0 && self.obs_clip.is_finite()) {
+            return field(
+                "obs_clip",
+                format!("{} must be > 0 and finite", self.obs_clip),
+            );
+        }
+        // Normalisation statistics of real observations: radians, metres and
+        // seconds, never near 1e6, with a positive, finite variance.
+        let n = OBS_DIM;
+        if self.obs_mean.len() != n || self.obs_var.len() != n {
+            return field("obs_mean, obs_var", format!("must have {n} elements each"));
+        }
+        let plausible = |m: &f64| m.is_finite() && m.abs() < 1e6;
+        if let Some(i) = self.obs_mean.iter().position(|m| !plausible(m)) {
+            let v = self.obs_mean[i];
+            return field(
+                &format!("obs_mean[{i}]"),
+                format!("{v:e} must be finite and below 1e6 in size"),
+            );
+        }
+        if let Some(i) = self.obs_var.iter().position(|v| !(*v >= 0.0 && *v < 1e12)) {
+            let v = self.obs_var[i];
+            return field(
+                &format!("obs_var[{i}]"),
+                format!("{v:e} must be in [0, 1e12)"),
+            );
+        }
+        if !(self.control_hz >= 1.0 && self.control_hz <= 10_000.0) {
+            return field(
+                "control_hz",
+                format!("{} must be in [1, 10000]", self.control_hz),
+            );
+        }
+        if !(self.max_time_s > 0.0 && self.max_time_s <= 60.0) {
+            return field(
+                "max_time_s",
+                format!("{} must be in (0, 60]", self.max_time_s),
+            );
+        }
+        self.model
+            .validate()
+            .or_else(|e| field("model", e.to_string()))
+    }
+}
+
 impl LearnedPolicy {
     /// Normalise an observation as during training.
     pub fn normalize(&self, obs: &[f32]) -> Vec<f32> {
@@ -192,6 +269,7 @@ impl LearnedPolicy {
             path: path.display().to_string(),
             message,
         };
+        meta.check().map_err(corrupt)?;
         let mut widths = vec![meta.obs_dim];
         widths.extend(&meta.hidden);
         let mlp = |prefix: &str, out: usize| -> Result<Mlp, CheckpointError> {
@@ -445,6 +523,39 @@ mod tests {
             critic: Mlp {
                 layers: vec![dense(OBS_DIM, 8, 0.3), dense(8, 8, 1.0), dense(8, 1, 1.0)],
             },
+        }
+    }
+
+    #[test]
+    fn checkpoint_fields_that_cannot_be_run_are_refused_by_name() {
+        let dir = tempfile::tempdir().unwrap();
+        type Spoil = fn(&mut CheckpointMeta);
+        let cases: [(&str, Spoil); 6] = [
+            ("obs_clip", |m| m.obs_clip = -1.0),
+            ("obs_mean[3]", |m| m.obs_mean[3] = 1e308),
+            ("obs_var[0]", |m| m.obs_var[0] = -1.0),
+            ("activation", |m| m.activation = "relu".into()),
+            ("control_hz", |m| m.control_hz = 0.0),
+            ("model", |m| m.model.torso.mass_kg = 1e160),
+        ];
+        for (k, (field, spoil)) in cases.into_iter().enumerate() {
+            let mut p = tiny_policy();
+            spoil(&mut p.meta);
+            // As a file on disk would hold it: written, then loaded.
+            let ck = dir.path().join(format!("ck{k}"));
+            std::fs::create_dir_all(&ck).unwrap();
+            std::fs::write(
+                ck.join("policy.safetensors"),
+                safetensors_bytes(&p.tensors()).unwrap(),
+            )
+            .unwrap();
+            std::fs::write(
+                ck.join("checkpoint.json"),
+                serde_json::to_vec(&p.meta).unwrap(),
+            )
+            .unwrap();
+            let err = LearnedPolicy::load(&ck).unwrap_err().to_string();
+            assert!(err.contains(field), "{field}: {err}");
         }
     }
 

@@ -5,7 +5,10 @@ use anyhow::{bail, Context, Result};
 use cat_env::landing::{LandingConfig, LandingReport, LandingServos};
 use cat_env::table::{fly_table, Ending};
 use cat_env::{ActionMode, EnvConfig, Preset, Release, RobotModel, ServoTable};
-use cat_policies::evaluate::{episodes_csv, evaluate_many, Actions, EvalStats};
+use cat_policies::evaluate::{
+    episodes_csv_rows, evaluate_in_chunks, Actions, EvalStats, EPISODES_CSV_HEADER,
+};
+use cat_policies::learned::CheckpointMeta;
 use cat_policies::report::EvalReport;
 use cat_policies::search::{optimize_table, tune_paper, Found, OptimizeConfig, TuneConfig};
 use cat_policies::{run_episode, LearnedPolicy, PaperSchedule, Policy, RunOptions};
@@ -34,7 +37,10 @@ struct Common {
 }
 
 impl Common {
+    /// The robot model, once the shared flags are checked.
     fn model(&self) -> Result<RobotModel> {
+        use cat_env::flight::{MAX_STEP_S, MIN_STEP_S};
+        bounded("max-step", self.max_step, MIN_STEP_S, MAX_STEP_S)?;
         match &self.model {
             Some(p) => {
                 RobotModel::load(p).with_context(|| format!("loading robot model {}", p.display()))
@@ -47,6 +53,7 @@ impl Common {
 #[derive(Subcommand)]
 enum Command {
     /// Evaluate a policy: one release (the model's figures) or many (their distribution).
+    #[command(allow_negative_numbers = true)]
     Eval {
         /// `paper` (the paper's schedule for --beta, --leg-rate), `table:FILE.csv`, or a run folder of `train`.
         #[arg(long, default_value = "paper")]
@@ -104,6 +111,7 @@ enum Command {
         common: Common,
     },
     /// Export a trained policy for the robot's STM32 firmware.
+    #[command(allow_negative_numbers = true)]
     Export {
         /// A run folder of `train` (or one of its checkpoint folders).
         #[arg(long)]
@@ -128,8 +136,14 @@ enum Command {
         pulse_min_us: f64,
         #[arg(long, default_value_t = 2000.0)]
         pulse_max_us: f64,
+        /// With --format c, csv or json: write the table of the policy's episode
+        /// on the model's exact drop even though the policy was trained on
+        /// randomised releases (flown open loop, it succeeds on that release only).
+        #[arg(long)]
+        open_loop: bool,
     },
     /// The paper's Section III studies on the exact model: CSV, PNG and summary.md.
+    #[command(allow_negative_numbers = true)]
     Sweep {
         /// Output folder.
         #[arg(long, default_value = "results/sweep")]
@@ -138,6 +152,7 @@ enum Command {
         common: Common,
     },
     /// Search the paper's family of schedules for the cheapest successful landing.
+    #[command(allow_negative_numbers = true)]
     TunePaper {
         /// Independent restarts of the search.
         #[arg(long, default_value_t = 12)]
@@ -151,6 +166,7 @@ enum Command {
         common: Common,
     },
     /// CMA-ES on the open-loop table itself (a row per 20 ms), from the best tune-paper schedule.
+    #[command(allow_negative_numbers = true)]
     Optimize {
         /// Total release evaluations.
         #[arg(long, default_value_t = 60_000)]
@@ -212,32 +228,73 @@ struct SearchArgs {
     json: bool,
 }
 
-/// A policy from its command-line spec.
-fn parse_policy(spec: &str, beta_deg: f64, leg_rate: f64) -> Result<Box<dyn Policy>> {
-    if spec == "paper" {
-        return Ok(Box::new(
-            PaperSchedule::paper(beta_deg.to_radians(), leg_rate).to_table()?,
-        ));
-    }
-    if let Some(path) = spec.strip_prefix("table:") {
-        let t = ServoTable::load(std::path::Path::new(path))
-            .with_context(|| format!("reading servo table {path}"))?;
-        return Ok(Box::new(t));
-    }
+/// A policy from its command-line spec, and the checkpoint's metadata when
+/// it is a learned one. What flying it will assume is said on stderr.
+fn parse_policy(
+    spec: &str,
+    beta_deg: f64,
+    leg_rate: f64,
+    int8: bool,
+    model: &RobotModel,
+) -> Result<(Box<dyn Policy>, Option<CheckpointMeta>)> {
+    let learned = |path: &std::path::Path| {
+        LearnedPolicy::load(path).with_context(|| format!("loading the policy of {spec}"))
+    };
     let path = std::path::Path::new(spec);
-    if path.is_dir() {
-        let p =
-            LearnedPolicy::load(path).with_context(|| format!("loading the policy of {spec}"))?;
-        return Ok(Box::new(p));
+    if int8 {
+        anyhow::ensure!(
+            path.is_dir(),
+            "--int8 needs a run folder of `train`: {spec}"
+        );
+        let p = learned(path)?;
+        let meta = p.meta.clone();
+        return Ok((Box::new(cat_policies::export::int8_policy(&p)), Some(meta)));
     }
-    bail!("unknown policy `{spec}`: use `paper`, `table:FILE.csv` or a run folder of `train`")
+    let table = if spec == "paper" {
+        let [lo, hi] = model.limits.leg_swing_rad.map(f64::to_degrees);
+        anyhow::ensure!(
+            (lo..=hi).contains(&beta_deg),
+            "--beta = {beta_deg} must be in [{lo}, {hi}] degrees, the legs' swing range"
+        );
+        PaperSchedule::paper(beta_deg.to_radians(), leg_rate).to_table()?
+    } else if let Some(file) = spec.strip_prefix("table:") {
+        ServoTable::load(std::path::Path::new(file))
+            .with_context(|| format!("reading servo table {file}"))?
+    } else if path.is_dir() {
+        let p = learned(path)?;
+        let meta = p.meta.clone();
+        return Ok((Box::new(p), Some(meta)));
+    } else {
+        bail!("unknown policy `{spec}`: use `paper`, `table:FILE.csv` or a run folder of `train`")
+    };
+    for line in table.assumptions(model) {
+        eprintln!("warning: {line}");
+    }
+    Ok((Box::new(table), None))
 }
+
+/// Refuse `value` outside `[lo, hi]`, naming the flag (NaN is outside).
+fn bounded(flag: &str, value: f64, lo: f64, hi: f64) -> Result<()> {
+    anyhow::ensure!(
+        (lo..=hi).contains(&value),
+        "--{flag} = {} must be in [{}, {}]",
+        cat_env::model::readable(value),
+        cat_env::model::readable(lo),
+        cat_env::model::readable(hi)
+    );
+    Ok(())
+}
+
+/// The longest free fall, s: the paper's studies fly 0.65 s.
+const MAX_FREE_FALL_S: f64 = 10.0;
+/// The most releases one `eval` runs: a million take about a minute.
+const MAX_EPISODES: usize = 1_000_000;
 
 fn ending(free_fall: Option<f64>) -> Result<Ending> {
     match free_fall {
         None => Ok(Ending::DROP),
-        Some(t) if t > 0.0 && t.is_finite() => Ok(Ending::FreeFall { time_s: t }),
-        Some(t) => bail!("--free-fall must be a positive time in seconds, got {t}"),
+        Some(t) if t > 0.0 && t <= MAX_FREE_FALL_S => Ok(Ending::FreeFall { time_s: t }),
+        Some(t) => bail!("--free-fall = {t} must be in (0, {MAX_FREE_FALL_S}] seconds"),
     }
 }
 
@@ -361,17 +418,36 @@ fn run(cli: Cli) -> Result<()> {
             landing_plot,
             common,
         } => {
-            let model = common.model()?;
-            let policy: Box<dyn Policy> = if int8 {
-                let p = LearnedPolicy::load(std::path::Path::new(&policy))
-                    .with_context(|| format!("--int8 needs a run folder of `train`: {policy}"))?;
-                Box::new(cat_policies::export::int8_policy(&p))
-            } else {
-                parse_policy(&policy, beta, leg_rate)?
-            };
-            anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
-            let mut cfg = EnvConfig::for_preset(preset, model, ActionMode::ServoRates);
+            anyhow::ensure!(
+                (1..=MAX_EPISODES).contains(&episodes),
+                "--episodes = {episodes} must be in [1, {MAX_EPISODES}]"
+            );
+            bounded("landing-time", landing_time, 0.0, 10.0)?;
+            bounded("landing-substeps", landing_substeps as f64, 1.0, 256.0)?;
+            let given_model = common.model()?;
+            let (policy, meta) = parse_policy(&policy, beta, leg_rate, int8, &given_model)?;
+            let mut cfg = EnvConfig::for_preset(preset, given_model, ActionMode::ServoRates);
             cfg.max_step_s = common.max_step;
+            if let Some(meta) = &meta {
+                // A learned policy flies the robot and control rate it was trained on.
+                cfg.control_hz = meta.control_hz;
+                cfg.max_time_s = meta.max_time_s;
+                match &common.model {
+                    None => cfg.model = meta.model,
+                    Some(p) if meta.model != given_model => eprintln!(
+                        "warning: the policy was trained on another robot than {}: flying that one",
+                        p.display()
+                    ),
+                    Some(_) => {}
+                }
+                if meta.preset != preset {
+                    eprintln!(
+                        "note: the policy was trained on the `{}` preset, evaluated on `{preset}`",
+                        meta.preset
+                    );
+                }
+            }
+            let model = cfg.model;
             let actions = match stochastic {
                 true => Actions::Sampled,
                 false => Actions::Mean,
@@ -381,21 +457,46 @@ fn run(cli: Cli) -> Result<()> {
                 actions,
             };
             if episodes > 1 || csv.is_some() || histogram.is_some() {
-                let all = evaluate_many(policy.as_ref(), &cfg, episodes, seed, opts)?;
-                if let Some(p) = &csv {
-                    cat_env::io::write_atomic(p, episodes_csv(&all).as_bytes())?;
+                // A chunk at a time: only each release's figures (and CSV row) are kept.
+                let bar = indicatif::ProgressBar::new(episodes as u64);
+                bar.set_style(
+                    indicatif::ProgressStyle::with_template(
+                        "{bar:30} {pos}/{len} releases {per_sec} {eta}",
+                    )
+                    .expect("valid template"),
+                );
+                let mut flights = Vec::with_capacity(episodes);
+                let mut rows = csv.as_ref().map(|_| EPISODES_CSV_HEADER.to_string());
+                evaluate_in_chunks(
+                    policy.as_ref(),
+                    &cfg,
+                    episodes,
+                    seed,
+                    opts,
+                    |first, chunk| {
+                        if let Some(rows) = rows.as_mut() {
+                            rows.push_str(&episodes_csv_rows(first, &chunk));
+                        }
+                        flights.extend(chunk.iter().map(|e| e.summary));
+                        bar.inc(chunk.len() as u64);
+                        Ok(())
+                    },
+                )?;
+                bar.finish_and_clear();
+                if let (Some(p), Some(rows)) = (&csv, &rows) {
+                    cat_env::io::write_atomic(p, rows.as_bytes())?;
                     eprintln!("wrote {}", p.display());
                 }
                 if let Some(p) = &histogram {
-                    let worst: Vec<f64> = all
+                    let worst: Vec<f64> = flights
                         .iter()
-                        .map(|e| e.summary.tilt_front_deg.max(e.summary.tilt_back_deg))
+                        .map(|s| s.tilt_front_deg.max(s.tilt_back_deg))
                         .collect();
                     let title = format!("Landing tilt, worse half, {episodes} releases ({preset})");
                     cat_policies::plot::histogram(p, &title, "landing tilt (deg)", &worst, 36)?;
                     eprintln!("wrote {}", p.display());
                 }
-                let stats = EvalStats::of(&all);
+                let stats = EvalStats::of_flights(&flights);
                 if json {
                     println!("{}", serde_json::to_string_pretty(&stats)?);
                 } else {
@@ -461,10 +562,35 @@ fn run(cli: Cli) -> Result<()> {
             pulse_us_per_rad_s,
             pulse_min_us,
             pulse_max_us,
+            open_loop,
         } => {
             use cat_policies::export::*;
+            anyhow::ensure!(
+                pulse_min_us > 0.0 && pulse_min_us < pulse_max_us && pulse_max_us <= 20_000.0,
+                "--pulse-min-us = {pulse_min_us} and --pulse-max-us = {pulse_max_us} must satisfy 0 < min < max <= 20000 (a 50 Hz frame)"
+            );
+            if let (Some(c), Some(k)) = (pulse_center_us, pulse_us_per_rad_s) {
+                anyhow::ensure!(
+                    (pulse_min_us..=pulse_max_us).contains(&c),
+                    "--pulse-center-us = {c} must be within [--pulse-min-us, --pulse-max-us]"
+                );
+                anyhow::ensure!(
+                    k.is_finite() && k != 0.0 && k.abs() <= 1e4,
+                    "--pulse-us-per-rad-s = {k} must be finite, non-zero and at most 1e4 in size"
+                );
+            }
             let p = LearnedPolicy::load(&policy)
                 .with_context(|| format!("loading the policy of {}", policy.display()))?;
+            let table_format = matches!(
+                format,
+                ExportFormat::C | ExportFormat::Csv | ExportFormat::Json
+            );
+            anyhow::ensure!(
+                !table_format || p.meta.preset == Preset::Paper || open_loop,
+                "{} was trained on `{}` releases: its table (one episode, on the exact drop, flown open loop) does not do what the policy does; export the closed-loop actor with --format c-net or c-net-int8, or ask for that table with --open-loop",
+                policy.display(),
+                p.meta.preset
+            );
             let h = hashes(&p);
             let period = 1.0 / p.meta.control_hz;
             let pulse = pulse_center_us
@@ -512,6 +638,12 @@ fn run(cli: Cli) -> Result<()> {
                 },
             common,
         } => {
+            anyhow::ensure!(
+                (1..=1000).contains(&restarts) && (1..=10_000_000).contains(&evals),
+                "--restarts = {restarts} must be in [1, 1000] and --evals = {evals} in [1, 10000000]"
+            );
+            bounded("tilt", tilt, 0.0, 180.0)?;
+            bounded("height", height, 0.1, 100.0)?;
             let model = common.model()?;
             let cfg = TuneConfig {
                 tilt_deg: tilt,
@@ -550,6 +682,13 @@ fn run(cli: Cli) -> Result<()> {
                 },
             common,
         } => {
+            anyhow::ensure!(
+                (1..=10_000_000).contains(&evals),
+                "--evals = {evals} must be in [1, 10000000]"
+            );
+            bounded("period", period, 1e-3, 1.0)?;
+            bounded("tilt", tilt, 0.0, 180.0)?;
+            bounded("height", height, 0.1, 100.0)?;
             let model = common.model()?;
             let start = match start {
                 Some(p) => ServoTable::load(&p)?,

@@ -6,6 +6,7 @@
 use crate::paper::PaperSchedule;
 use crate::plot::{heat_map, line_chart, Series};
 use crate::theory::{adams, eq14_is, eq15_i, eq16_flip_deg, eq16_turning_rate};
+use anyhow::Context as _;
 use cat_env::table::{fly_table, Ending};
 use cat_env::{FlightSummary, Release, RobotModel};
 use std::fmt::Write as _;
@@ -98,7 +99,9 @@ fn csv_of(points: &[SweepPoint]) -> String {
 
 /// Run every study and write CSV, PNG and `summary.md` into `out`.
 pub fn run_sweep(model: &RobotModel, out: &Path, max_step_s: f64) -> anyhow::Result<String> {
-    std::fs::create_dir_all(out)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let write =
+        |name: &str, text: &str| cat_env::io::write_atomic(&out.join(name), text.as_bytes());
     let beta: Vec<SweepPoint> = BETAS_DEG
         .iter()
         .map(|&b| paper_point(model, b, 8.0, max_step_s))
@@ -117,9 +120,9 @@ pub fn run_sweep(model: &RobotModel, out: &Path, max_step_s: f64) -> anyhow::Res
         .iter()
         .map(|&b| held_legs_flip_deg(model, b.to_radians(), max_step_s))
         .collect::<anyhow::Result<_>>()?;
-    std::fs::write(out.join("beta_sweep.csv"), csv_of(&beta))?;
-    std::fs::write(out.join("leg_rate_sweep.csv"), csv_of(&rate))?;
-    std::fs::write(out.join("grid_sweep.csv"), csv_of(&grid))?;
+    write("beta_sweep.csv", &csv_of(&beta))?;
+    write("leg_rate_sweep.csv", &csv_of(&rate))?;
+    write("grid_sweep.csv", &csv_of(&grid))?;
 
     // Fig. 4: turning rate. Fig. 5: inertias.
     let pts = |f: &dyn Fn(f64) -> f64| -> Vec<(f64, f64)> {
@@ -321,7 +324,7 @@ pub fn run_sweep(model: &RobotModel, out: &Path, max_step_s: f64) -> anyhow::Res
         &grid_values(&|s| s.energy.total_j()),
     )?;
     let summary = summary_markdown(&beta, &rate, &held);
-    std::fs::write(out.join("summary.md"), &summary)?;
+    write("summary.md", &summary)?;
     Ok(summary)
 }
 

@@ -127,8 +127,15 @@ pub fn write_report(
     for (e, st) in entries.iter().zip(&robust) {
         let _ = writeln!(s, "{}", robust_row(&e.name, st));
     }
-    // The targets, checked.
+    // The targets, checked. An energy only counts for a policy that lands:
+    // an untrained one is cheap because it does nothing.
     let l = &exact[0].summary;
+    let lands = l.success(1.0);
+    let verdict = |better: bool| match (lands, better) {
+        (false, _) => "no (it does not land within 1°, so its E does not count)",
+        (true, true) => "yes",
+        (true, false) => "no",
+    };
     let _ = writeln!(s, "\n## Verdict\n");
     let _ = writeln!(
         s,
@@ -145,11 +152,7 @@ pub fn write_report(
         let _ = writeln!(
             s,
             "- E below the best tune-paper schedule ({e_t:.3} J): **{}** ({:.3} J).",
-            if l.energy.total_j() < e_t {
-                "yes"
-            } else {
-                "no"
-            },
+            verdict(l.energy.total_j() < e_t),
             l.energy.total_j()
         );
     }
@@ -158,11 +161,7 @@ pub fn write_report(
         let _ = writeln!(
             s,
             "- E within 10 % of the optimized table ({e_o:.3} J): **{}** ({:+.1} %).",
-            if l.energy.total_j() <= 1.1 * e_o {
-                "yes"
-            } else {
-                "no"
-            },
+            verdict(l.energy.total_j() <= 1.1 * e_o),
             100.0 * (l.energy.total_j() / e_o - 1.0)
         );
     }

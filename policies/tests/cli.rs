@@ -1,0 +1,150 @@
+//! `policies` refuses what would silently give a wrong result, and says what
+//! it assumes.
+
+use cat_env::{Preset, RobotModel, ACT_DIM, OBS_DIM};
+use cat_policies::learned::{write_checkpoint_dir, CheckpointMeta, Dense, Mlp, CHECKPOINT_FORMAT};
+use cat_policies::LearnedPolicy;
+use std::path::Path;
+use std::process::Command;
+
+fn policies(args: &[&str]) -> (bool, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_policies"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// A small policy, as `train` would write it for `preset`.
+fn checkpoint(dir: &Path, preset: Preset) {
+    let dense = |i: usize, o: usize| Dense {
+        weight: (0..i * o).map(|k| ((k % 5) as f32 - 2.0) * 0.05).collect(),
+        bias: vec![0.0; o],
+        inputs: i,
+        outputs: o,
+    };
+    let mlp = |out| Mlp {
+        layers: vec![dense(OBS_DIM, 4), dense(4, 4), dense(4, out)],
+    };
+    let p = LearnedPolicy {
+        meta: CheckpointMeta {
+            format: CHECKPOINT_FORMAT.into(),
+            obs_dim: OBS_DIM,
+            act_dim: ACT_DIM,
+            hidden: vec![4, 4],
+            activation: "tanh".into(),
+            obs_mean: vec![0.0; OBS_DIM],
+            obs_var: vec![1.0; OBS_DIM],
+            obs_count: 1.0,
+            obs_clip: 10.0,
+            preset,
+            model: RobotModel::paper(),
+            control_hz: 50.0,
+            max_time_s: 1.5,
+            hyperparameters: serde_json::json!({}),
+            update: 1,
+            global_step: 1,
+            trainer_state: serde_json::json!({}),
+        },
+        actor: mlp(ACT_DIM),
+        log_std: vec![-1.0; ACT_DIM],
+        critic: mlp(1),
+    };
+    write_checkpoint_dir(dir, &p, &[]).unwrap();
+}
+
+#[test]
+fn a_robust_policy_is_not_exported_as_one_episode_of_itself_unless_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    let ck = dir.path().join("robust");
+    checkpoint(&ck, Preset::Robust);
+    let ck = ck.to_str().unwrap();
+    let out = dir.path().join("t.csv");
+    let out = out.to_str().unwrap();
+    for format in ["csv", "c", "json"] {
+        let (ok, err) = policies(&["export", "--policy", ck, "--format", format, "--out", out]);
+        assert!(
+            !ok && err.contains("c-net") && err.contains("--open-loop"),
+            "{err}"
+        );
+    }
+    assert!(!Path::new(out).exists());
+    let (ok, err) = policies(&[
+        "export",
+        "--policy",
+        ck,
+        "--format",
+        "csv",
+        "--open-loop",
+        "--out",
+        out,
+    ]);
+    assert!(ok && Path::new(out).is_file(), "{err}");
+    let (ok, err) = policies(&["export", "--policy", ck, "--format", "c-net", "--out", out]);
+    assert!(ok, "{err}");
+    // A policy of the exact drop exports its table as it is.
+    let paper = dir.path().join("paper");
+    checkpoint(&paper, Preset::Paper);
+    let (ok, err) = policies(&[
+        "export",
+        "--policy",
+        paper.to_str().unwrap(),
+        "--format",
+        "csv",
+        "--out",
+        out,
+    ]);
+    assert!(ok, "{err}");
+}
+
+#[test]
+fn what_would_fly_another_robot_or_schedule_than_asked_is_refused_or_said() {
+    let (ok, err) = policies(&["eval", "--beta", "91"]);
+    assert!(
+        !ok && err.contains("--beta = 91") && err.contains("[0, 90]"),
+        "{err}"
+    );
+    let (ok, err) = policies(&["eval", "--beta", "-10"]);
+    assert!(!ok && err.contains("--beta = -10"), "{err}");
+    let dir = tempfile::tempdir().unwrap();
+    let table = dir.path().join("t.csv");
+    std::fs::write(
+        &table,
+        "t_s,servo2,servo3,servo5,servo7,servo9\n0.1,0,0,1e300,0,0\n",
+    )
+    .unwrap();
+    let spec = format!("table:{}", table.display());
+    let (ok, err) = policies(&["eval", "--policy", &spec]);
+    assert!(ok, "{err}");
+    assert!(
+        err.contains("first row is at t_s = 0.1") && err.contains("held to ±15"),
+        "{err}"
+    );
+    // A policy evaluated on another preset than its own is told so.
+    let ck = dir.path().join("robust");
+    checkpoint(&ck, Preset::Robust);
+    let (ok, err) = policies(&["eval", "--policy", ck.to_str().unwrap()]);
+    assert!(
+        ok && err.contains("trained on the `robust` preset"),
+        "{err}"
+    );
+}
+
+#[test]
+fn every_write_that_fails_names_its_path() {
+    let (ok, err) = policies(&["eval", "--episodes", "2", "--histogram", "/dev/full"]);
+    assert!(!ok && err.contains("writing the plot /dev/full"), "{err}");
+    let (ok, err) = policies(&["eval", "--episodes", "2", "--csv", "/dev/full"]);
+    assert!(
+        !ok && err.contains("/dev/full: not a regular file"),
+        "{err}"
+    );
+    let (ok, err) = policies(&["eval", "--episodes", "2", "--csv", "/nonexistent-dir/x.csv"]);
+    assert!(
+        !ok && err.contains("/nonexistent-dir: no such folder"),
+        "{err}"
+    );
+}

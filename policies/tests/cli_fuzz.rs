@@ -1,0 +1,113 @@
+//! Every numeric flag of `policies`, given NaN, infinities, zero, negative and
+//! huge values: each run ends by itself within seconds, with a result or a
+//! clear error, never a panic.
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const VALUES: [&str; 7] = [
+    "NaN",
+    "inf",
+    "-inf",
+    "0",
+    "-1",
+    "1e300",
+    "99999999999999999999",
+];
+
+/// Run `policies args`; panics unless it ended within `limit` without panicking.
+fn run_bounded(args: &[String], limit: Duration) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_policies"))
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if t0.elapsed() > limit {
+            child.kill().unwrap();
+            panic!(
+                "`policies {}` was still running after {limit:?}",
+                args.join(" ")
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut err = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert!(
+        !err.contains("panicked") && status.code() != Some(101),
+        "`policies {}` panicked: {err}",
+        args.join(" ")
+    );
+    assert!(
+        status.success() || err.contains("error"),
+        "`policies {}` failed without saying why: {err}",
+        args.join(" ")
+    );
+}
+
+#[test]
+fn numeric_flags_never_panic_or_hang() {
+    let dir = tempfile::tempdir().unwrap();
+    let table = dir.path().join("start.csv");
+    std::fs::write(
+        &table,
+        "t_s,servo2,servo3,servo5,servo7,servo9\n0,0,0,12,0,12\n0.5,0,0,0,-7,0\n",
+    )
+    .unwrap();
+    let table = table.to_string_lossy().into_owned();
+    let out = dir.path().join("out").to_string_lossy().into_owned();
+    // (subcommand and the arguments that keep a valid run short, its numeric flags)
+    let commands: Vec<(Vec<&str>, Vec<&str>)> = vec![
+        (
+            vec!["eval"],
+            vec![
+                "beta",
+                "leg-rate",
+                "free-fall",
+                "episodes",
+                "seed",
+                "max-step",
+            ],
+        ),
+        (
+            vec!["eval", "--landing", "rapier", "--landing-time", "0.05"],
+            vec!["landing-time", "landing-substeps"],
+        ),
+        (
+            vec![
+                "tune-paper",
+                "--restarts",
+                "1",
+                "--evals",
+                "20",
+                "--out",
+                &out,
+            ],
+            vec!["restarts", "evals", "tilt", "height", "seed", "max-step"],
+        ),
+        (
+            vec![
+                "optimize", "--evals", "20", "--start", &table, "--out", &out,
+            ],
+            vec!["evals", "period", "tilt", "height", "seed"],
+        ),
+    ];
+    let mut cases = 0;
+    for (base, flags) in &commands {
+        for flag in flags {
+            for v in VALUES {
+                let mut args: Vec<String> = base.iter().map(|s| s.to_string()).collect();
+                args.extend([format!("--{flag}"), v.to_string()]);
+                run_bounded(&args, Duration::from_secs(20));
+                cases += 1;
+            }
+        }
+    }
+    assert!(cases > 100, "{cases}");
+}

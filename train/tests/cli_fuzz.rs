@@ -1,0 +1,92 @@
+//! Every numeric flag of `train`, given NaN, infinities, zero, negative and
+//! huge values: each run ends by itself within seconds, with a result or a
+//! clear error, never a panic.
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const VALUES: [&str; 7] = [
+    "NaN",
+    "inf",
+    "-inf",
+    "0",
+    "-1",
+    "1e300",
+    "99999999999999999999",
+];
+
+const FLAGS: [&str; 31] = [
+    "envs",
+    "threads",
+    "seed",
+    "checkpoint-every",
+    "eval-episodes",
+    "precise-tolerance",
+    "precise-scale",
+    "total-steps",
+    "num-steps",
+    "learning-rate",
+    "gamma",
+    "gae-lambda",
+    "num-minibatches",
+    "update-epochs",
+    "clip-coef",
+    "ent-coef",
+    "bound-coef",
+    "vf-coef",
+    "max-grad-norm",
+    "target-kl",
+    "hidden",
+    "init-log-std",
+    "obs-clip",
+    "adam-eps",
+    "energy-weight-start",
+    "energy-weight-end",
+    "ready-weight-start",
+    "ready-weight-end",
+    "ready-ramp",
+    "spread-ramp",
+    "anneal-lr",
+];
+
+#[test]
+fn numeric_flags_never_panic_or_hang() {
+    let dir = tempfile::tempdir().unwrap();
+    for (k, flag) in FLAGS.iter().enumerate() {
+        for (m, v) in VALUES.iter().enumerate() {
+            let out = dir.path().join(format!("run-{k}-{m}"));
+            // A valid value trains 2 updates of 128 steps: a second or so.
+            let mut child = Command::new(env!("CARGO_BIN_EXE_train"))
+                .args(["--quiet", "--total-steps", "256", "--num-steps", "64"])
+                .args(["--eval-episodes", "2", "--threads", "1", "--envs", "2"])
+                .args([format!("--{flag}"), v.to_string()])
+                .arg("--out")
+                .arg(&out)
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap();
+            let t0 = Instant::now();
+            let status = loop {
+                if let Some(s) = child.try_wait().unwrap() {
+                    break s;
+                }
+                if t0.elapsed() > Duration::from_secs(30) {
+                    child.kill().unwrap();
+                    panic!("`train --{flag} {v}` was still running after 30 s");
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            };
+            let mut err = String::new();
+            std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+            assert!(
+                !err.contains("panicked") && status.code() != Some(101),
+                "`train --{flag} {v}` panicked: {err}"
+            );
+            assert!(
+                status.success() || err.contains("error"),
+                "`train --{flag} {v}` failed without saying why: {err}"
+            );
+        }
+    }
+}
