@@ -115,6 +115,7 @@ impl RunDir {
 pub struct RunLog {
     tb: EventWriter,
     csv: std::fs::File,
+    dir: PathBuf,
 }
 
 /// How many columns `progress.csv` has.
@@ -192,7 +193,11 @@ impl RunLog {
             .append(true)
             .open(&path)
             .with_context(|| format!("opening {}", path.display()))?;
-        Ok(RunLog { tb, csv })
+        Ok(RunLog {
+            tb,
+            csv,
+            dir: dir.to_path_buf(),
+        })
     }
 
     /// Log one update.
@@ -231,9 +236,13 @@ impl RunLog {
             ]);
         }
         for (tag, v) in scalars {
-            self.tb.scalar(tag, v as f32, step)?;
+            self.tb
+                .scalar(tag, v as f32, step)
+                .with_context(|| format!("writing TensorBoard events in {}", self.dir.display()))?;
         }
-        self.tb.flush()?;
+        self.tb
+            .flush()
+            .with_context(|| format!("writing TensorBoard events in {}", self.dir.display()))?;
         // One whole row per write, so a kill cannot tear it.
         let row = format!(
             "{},{},{},{:.6},{:.3},{:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:.5},{:.4},{:.6},{:.6},{:.6},{:.6},{:.5},{:.5},{:.3e},{:.1}\n",
@@ -261,7 +270,7 @@ impl RunLog {
         );
         self.csv
             .write_all(row.as_bytes())
-            .context("appending to progress.csv")?;
+            .with_context(|| format!("appending to {}", self.dir.join("progress.csv").display()))?;
         Ok(())
     }
 }
