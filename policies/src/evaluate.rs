@@ -229,6 +229,10 @@ pub fn episodes_csv(episodes: &[Episode]) -> String {
     EPISODES_CSV_HEADER.to_string() + &episodes_csv_rows(0, episodes)
 }
 
+/// The columns a rapier landing adds to each row of [`episodes_csv_rows`].
+pub const LANDING_CSV_COLUMNS: &str =
+    ",on_feet,at_rest,rest_tilt_front_deg,rest_tilt_back_deg,peak_force_n,energy_after_touchdown_j";
+
 /// The header line of [`episodes_csv`].
 pub const EPISODES_CSV_HEADER: &str = "episode,drop_height_m,roll_deg,pitch_deg,spin_x_rad_s,spin_y_rad_s,spin_z_rad_s,torso_kg,legs_kg,\
      flip_deg,tilt_front_deg,tilt_back_deg,landing_ready,success,energy_j,w1_j,w2_j,w7_j,t_end_s,first_contact\n";
@@ -268,6 +272,19 @@ pub fn episodes_csv_rows(first: usize, episodes: &[Episode]) -> String {
             x.t_end_s,
             x.touchdown.map(|t| t.body_name()).unwrap_or("none")
         );
+        // With a landing, its columns ([`LANDING_CSV_COLUMNS`]) end the row.
+        if let Some(l) = e.landing() {
+            out.pop();
+            out += &format!(
+                ",{},{},{:.4},{:.4},{:.1},{:.5}\n",
+                l.on_feet,
+                l.at_rest,
+                l.rest_tilt_front_deg,
+                l.rest_tilt_back_deg,
+                l.peak_force_n,
+                l.energy_after_touchdown_j
+            );
+        }
     }
     out
 }
@@ -293,6 +310,74 @@ impl Distribution {
             p95: q(0.95),
             max: *v.last().expect("at least one episode"),
         }
+    }
+}
+
+/// How many landings ended each way that is not on the feet.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct LandingFailures {
+    /// Still moving when the landing's time ran out.
+    pub still_moving: usize,
+    /// At rest, the worse half tilted at least [`LandingStats::ON_BACK_DEG`].
+    pub on_its_back: usize,
+    /// At rest, neither on its feet nor on its back.
+    pub on_its_side: usize,
+    /// The flight never touched down (truncated in the air).
+    pub no_touchdown: usize,
+}
+
+/// The rapier landings of many releases (`policies eval --episodes N --landing rapier`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct LandingStats {
+    /// Fraction resting on its feet at the landing's end.
+    pub on_feet_rate: f64,
+    /// Fraction at rest at the end.
+    pub at_rest_rate: f64,
+    pub rest_tilt_front_deg: Distribution,
+    pub rest_tilt_back_deg: Distribution,
+    /// Peak ground force (averaged over the landing's force window), N.
+    pub peak_force_n: Distribution,
+    /// Servo work after touch-down, J.
+    pub energy_after_touchdown_j: Distribution,
+    pub failures: LandingFailures,
+}
+
+impl LandingStats {
+    /// A worse half at least this far from upright, at rest, is on its back, degrees.
+    pub const ON_BACK_DEG: f64 = 120.0;
+
+    /// The statistics of `landings`, one per release (None: it never touched
+    /// down). None of them at all gives None.
+    pub fn of(landings: &[Option<LandingReport>]) -> Option<LandingStats> {
+        let done: Vec<&LandingReport> = landings.iter().flatten().collect();
+        if done.is_empty() {
+            return None;
+        }
+        let n = landings.len() as f64;
+        let d = |f: &dyn Fn(&LandingReport) -> f64| {
+            Distribution::of(&done.iter().map(|l| f(l)).collect::<Vec<_>>())
+        };
+        let mut failures = LandingFailures {
+            no_touchdown: landings.len() - done.len(),
+            ..LandingFailures::default()
+        };
+        for l in done.iter().filter(|l| !l.on_feet) {
+            let worse = l.rest_tilt_front_deg.max(l.rest_tilt_back_deg);
+            match (l.at_rest, worse >= Self::ON_BACK_DEG) {
+                (false, _) => failures.still_moving += 1,
+                (true, true) => failures.on_its_back += 1,
+                (true, false) => failures.on_its_side += 1,
+            }
+        }
+        Some(LandingStats {
+            on_feet_rate: done.iter().filter(|l| l.on_feet).count() as f64 / n,
+            at_rest_rate: done.iter().filter(|l| l.at_rest).count() as f64 / n,
+            rest_tilt_front_deg: d(&|l| l.rest_tilt_front_deg),
+            rest_tilt_back_deg: d(&|l| l.rest_tilt_back_deg),
+            peak_force_n: d(&|l| l.peak_force_n),
+            energy_after_touchdown_j: d(&|l| l.energy_after_touchdown_j),
+            failures,
+        })
     }
 }
 

@@ -6,7 +6,8 @@ use cat_env::landing::{LandingConfig, LandingReport, LandingServos};
 use cat_env::table::{fly_table, Ending};
 use cat_env::{ActionMode, EnvConfig, Preset, Release, RobotModel, ServoTable};
 use cat_policies::evaluate::{
-    episodes_csv_rows, evaluate_in_chunks, Actions, EvalStats, EPISODES_CSV_HEADER,
+    episodes_csv_rows, evaluate_in_chunks, Actions, EvalStats, LandingStats, EPISODES_CSV_HEADER,
+    LANDING_CSV_COLUMNS,
 };
 use cat_policies::learned::CheckpointMeta;
 use cat_policies::report::EvalReport;
@@ -93,7 +94,7 @@ enum Command {
         json: bool,
         /// After touch-down: the flight ends there, or rapier3d simulates the
         /// landing on the ground (the JSON gains a `landing` object).
-        #[arg(long, value_enum, default_value_t = AfterTouchDown::None, conflicts_with_all = ["episodes", "free_fall"])]
+        #[arg(long, value_enum, default_value_t = AfterTouchDown::None, conflicts_with = "free_fall")]
         landing: AfterTouchDown,
         /// With --landing rapier: the servos hold the touch-down shape or follow the policy.
         #[arg(long, value_enum, default_value_t = LandingServos::Hold)]
@@ -104,6 +105,10 @@ enum Command {
         /// With --landing rapier: rapier steps per 1/60 s frame.
         #[arg(long, default_value_t = 16)]
         landing_substeps: u32,
+        /// With --landing rapier: the servos' stall torque at the servo shaft,
+        /// N m (the legs get it through their gear). 1: a 52 g standard servo.
+        #[arg(long, default_value_t = LandingConfig::default().stall_torque_nm)]
+        landing_stall_torque: f64,
         /// With --landing rapier: plot tilts, joint slips, ground force and kinetic energy after touch-down to this PNG.
         #[arg(long)]
         landing_plot: Option<PathBuf>,
@@ -365,6 +370,32 @@ fn drop_release(height_m: f64) -> Release {
     }
 }
 
+/// Many landings as a readable table.
+fn landing_stats_table(l: &LandingStats) -> String {
+    let f = l.failures;
+    let mut out = format!(
+        "landings (rapier3d): on its feet {:.1} %, at rest {:.1} %\n  not on its feet: {} still moving, {} on its back, {} on its side, {} never touched down\n",
+        100.0 * l.on_feet_rate,
+        100.0 * l.at_rest_rate,
+        f.still_moving,
+        f.on_its_back,
+        f.on_its_side,
+        f.no_touchdown
+    );
+    for (name, d) in [
+        ("rest tilt F (deg)", l.rest_tilt_front_deg),
+        ("rest tilt B (deg)", l.rest_tilt_back_deg),
+        ("peak force (N)", l.peak_force_n),
+        ("E after (J)", l.energy_after_touchdown_j),
+    ] {
+        out += &format!(
+            "{name:<18} {:>10.3} {:>10.3} {:>10.3} {:>10.3}\n",
+            d.mean, d.p5, d.p95, d.max
+        );
+    }
+    out
+}
+
 /// The landing's outcome as a table for the terminal.
 fn landing_table(r: &LandingReport) -> String {
     let slip: Vec<String> = r
@@ -415,6 +446,7 @@ fn run(cli: Cli) -> Result<()> {
             landing_servos,
             landing_time,
             landing_substeps,
+            landing_stall_torque,
             landing_plot,
             common,
         } => {
@@ -424,6 +456,11 @@ fn run(cli: Cli) -> Result<()> {
             );
             bounded("landing-time", landing_time, 0.0, 10.0)?;
             bounded("landing-substeps", landing_substeps as f64, 1.0, 256.0)?;
+            bounded("landing-stall-torque", landing_stall_torque, 0.01, 100.0)?;
+            anyhow::ensure!(
+                landing_plot.is_none() || episodes == 1,
+                "--landing-plot draws one release's landing: drop --episodes"
+            );
             let given_model = common.model()?;
             let (policy, meta) = parse_policy(&policy, beta, leg_rate, int8, &given_model)?;
             let mut cfg = EnvConfig::for_preset(preset, given_model, ActionMode::ServoRates);
@@ -456,6 +493,16 @@ fn run(cli: Cli) -> Result<()> {
                 trace: false,
                 actions,
             };
+            if landing == AfterTouchDown::Rapier {
+                cfg.landing = Some(LandingConfig {
+                    duration_s: landing_time,
+                    substeps: landing_substeps,
+                    servos: landing_servos,
+                    stall_torque_nm: landing_stall_torque,
+                    record_trace: landing_plot.is_some() && episodes == 1,
+                    ..LandingConfig::default()
+                });
+            }
             if episodes > 1 || csv.is_some() || histogram.is_some() {
                 // A chunk at a time: only each release's figures (and CSV row) are kept.
                 let bar = indicatif::ProgressBar::new(episodes as u64);
@@ -466,7 +513,14 @@ fn run(cli: Cli) -> Result<()> {
                     .expect("valid template"),
                 );
                 let mut flights = Vec::with_capacity(episodes);
-                let mut rows = csv.as_ref().map(|_| EPISODES_CSV_HEADER.to_string());
+                let header = match cfg.landing {
+                    Some(_) => {
+                        EPISODES_CSV_HEADER.trim_end().to_string() + LANDING_CSV_COLUMNS + "\n"
+                    }
+                    None => EPISODES_CSV_HEADER.to_string(),
+                };
+                let mut rows = csv.as_ref().map(|_| header);
+                let mut landings = Vec::new();
                 evaluate_in_chunks(
                     policy.as_ref(),
                     &cfg,
@@ -478,6 +532,7 @@ fn run(cli: Cli) -> Result<()> {
                             rows.push_str(&episodes_csv_rows(first, &chunk));
                         }
                         flights.extend(chunk.iter().map(|e| e.summary));
+                        landings.extend(chunk.iter().map(|e| e.landing().copied()));
                         bar.inc(chunk.len() as u64);
                         Ok(())
                     },
@@ -497,22 +552,31 @@ fn run(cli: Cli) -> Result<()> {
                     eprintln!("wrote {}", p.display());
                 }
                 let stats = EvalStats::of_flights(&flights);
+                let landed = cfg.landing.and_then(|_| LandingStats::of(&landings));
                 if json {
-                    println!("{}", serde_json::to_string_pretty(&stats)?);
+                    // The statistics in their fields' order, then the landings.
+                    #[derive(serde::Serialize)]
+                    struct Report {
+                        #[serde(flatten)]
+                        stats: EvalStats,
+                        #[serde(skip_serializing_if = "Option::is_none")]
+                        landing: Option<LandingStats>,
+                    }
+                    let report = Report {
+                        stats,
+                        landing: landed,
+                    };
+                    println!("{}", serde_json::to_string_pretty(&report)?);
                 } else {
                     print!("{}", stats_table(&stats));
+                    if let Some(l) = landed {
+                        print!("{}", landing_stats_table(&l));
+                    }
                 }
                 return Ok(());
             }
             let seed = cat_env::vec_env::derive_seed(seed, 0);
-            if landing == AfterTouchDown::Rapier {
-                cfg.landing = Some(LandingConfig {
-                    duration_s: landing_time,
-                    substeps: landing_substeps,
-                    servos: landing_servos,
-                    record_trace: landing_plot.is_some(),
-                    ..LandingConfig::default()
-                });
+            if cfg.landing.is_some() {
                 let episode = run_episode(policy.as_ref(), &cfg, seed, RunOptions::default())?;
                 let report = *episode.landing().ok_or_else(|| {
                     anyhow::anyhow!("the flight did not touch down by {} s", cfg.max_time_s)

@@ -148,3 +148,56 @@ fn every_write_that_fails_names_its_path() {
         "{err}"
     );
 }
+
+#[test]
+fn many_landings_are_counted_by_outcome_deterministically_and_in_the_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("eps.csv");
+    let run = |torque: &str| {
+        let o = Command::new(env!("CARGO_BIN_EXE_policies"))
+            .args([
+                "eval",
+                "--episodes",
+                "6",
+                "--preset",
+                "robust",
+                "--landing",
+                "rapier",
+            ])
+            .args([
+                "--landing-time",
+                "0.2",
+                "--landing-stall-torque",
+                torque,
+                "--json",
+            ])
+            .arg("--csv")
+            .arg(&csv)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v
+    };
+    let a = run("1");
+    assert_eq!(a, run("1"), "the same releases, the same landings");
+    let l = &a["landing"];
+    let rate = l["on_feet_rate"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&rate), "{l}");
+    let f = &l["failures"];
+    let failed: u64 = ["still_moving", "on_its_back", "on_its_side", "no_touchdown"]
+        .iter()
+        .map(|k| f[k].as_u64().unwrap())
+        .sum();
+    assert_eq!(failed as f64 + (rate * 6.0).round(), 6.0, "{l}");
+    assert!(l["peak_force_n"]["mean"].as_f64().unwrap() > 100.0, "{l}");
+    // The landing's columns end every CSV row.
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    assert!(header.ends_with(",on_feet,at_rest,rest_tilt_front_deg,rest_tilt_back_deg,peak_force_n,energy_after_touchdown_j"));
+    let width = header.split(',').count();
+    assert_eq!(lines.filter(|r| r.split(',').count() == width).count(), 6);
+    // Twice the servo torque is another landing.
+    assert_ne!(run("2")["landing"], a["landing"]);
+}
