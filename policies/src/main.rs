@@ -6,8 +6,8 @@ use cat_env::landing::{LandingConfig, LandingReport, LandingServos};
 use cat_env::table::{fly_table, Ending};
 use cat_env::{ActionMode, EnvConfig, Preset, Release, RobotModel, ServoTable};
 use cat_policies::evaluate::{
-    episodes_csv_rows, evaluate_in_chunks, Actions, EvalStats, LandingStats, EPISODES_CSV_HEADER,
-    LANDING_CSV_COLUMNS,
+    episodes_csv_rows, evaluate_in_chunks, Actions, Distribution, EvalStats, LandingStats,
+    EPISODES_CSV_HEADER, LANDING_CSV_COLUMNS,
 };
 use cat_policies::learned::CheckpointMeta;
 use cat_policies::report::EvalReport;
@@ -305,7 +305,7 @@ fn ending(free_fall: Option<f64>) -> Result<Ending> {
 
 /// The distribution of many releases as a readable table.
 fn stats_table(s: &EvalStats) -> String {
-    let mut out = format!(
+    let out = format!(
         "{} releases: success (10 deg) {:.1} %, landing-ready {:.1} %\n{:<18} {:>10} {:>10} {:>10} {:>10}\n",
         s.episodes,
         100.0 * s.success_rate,
@@ -316,7 +316,7 @@ fn stats_table(s: &EvalStats) -> String {
         "p95",
         "worst"
     );
-    for (name, d) in [
+    out + &distribution_rows(&[
         ("flip (deg)", s.flip_deg),
         ("tilt front (deg)", s.tilt_front_deg),
         ("tilt back (deg)", s.tilt_back_deg),
@@ -325,13 +325,19 @@ fn stats_table(s: &EvalStats) -> String {
         ("W2 (J)", s.w2_j),
         ("W7 (J)", s.w7_j),
         ("touch-down (s)", s.touchdown_s),
-    ] {
-        out += &format!(
-            "{name:<18} {:>10.3} {:>10.3} {:>10.3} {:>10.3}\n",
-            d.mean, d.p5, d.p95, d.max
-        );
-    }
-    out
+    ])
+}
+
+/// One row per figure: its mean, 5th and 95th percentiles and worst.
+fn distribution_rows(rows: &[(&str, Distribution)]) -> String {
+    rows.iter()
+        .map(|(name, d)| {
+            format!(
+                "{name:<18} {:>10.3} {:>10.3} {:>10.3} {:>10.3}\n",
+                d.mean, d.p5, d.p95, d.max
+            )
+        })
+        .collect()
 }
 
 /// Print a search's best: the eval figures, whether it meets the bound, and
@@ -373,7 +379,7 @@ fn drop_release(height_m: f64) -> Release {
 /// Many landings as a readable table.
 fn landing_stats_table(l: &LandingStats) -> String {
     let f = l.failures;
-    let mut out = format!(
+    let out = format!(
         "landings (rapier3d): on its feet {:.1} %, at rest {:.1} %\n  not on its feet: {} still moving, {} on its back, {} on its side, {} never touched down\n",
         100.0 * l.on_feet_rate,
         100.0 * l.at_rest_rate,
@@ -382,18 +388,12 @@ fn landing_stats_table(l: &LandingStats) -> String {
         f.on_its_side,
         f.no_touchdown
     );
-    for (name, d) in [
+    out + &distribution_rows(&[
         ("rest tilt F (deg)", l.rest_tilt_front_deg),
         ("rest tilt B (deg)", l.rest_tilt_back_deg),
         ("peak force (N)", l.peak_force_n),
         ("E after (J)", l.energy_after_touchdown_j),
-    ] {
-        out += &format!(
-            "{name:<18} {:>10.3} {:>10.3} {:>10.3} {:>10.3}\n",
-            d.mean, d.p5, d.p95, d.max
-        );
-    }
-    out
+    ])
 }
 
 /// The landing's outcome as a table for the terminal.

@@ -62,9 +62,6 @@ struct Cli {
     precise_scale: f64,
     #[command(flatten)]
     train: TrainConfig,
-    /// With --resume: the --total-steps given on the command line.
-    #[arg(skip)]
-    resumed_total_steps: Option<u64>,
 }
 
 /// The flags a `--resume` may be given with: the rest are the run's own,
@@ -81,9 +78,11 @@ const RESUME_FLAGS: [&str; 6] = [
 /// The most releases of the final evaluation: a million take about a minute.
 const MAX_EVAL_EPISODES: usize = 1_000_000;
 
-/// The command line, and the run it asks for: the preset's recipe
-/// ([`RunConfig::of`]), with every flag given on the command line winning.
-fn parse_cli() -> Result<(Cli, RunConfig)> {
+/// The command line, the run it asks for (the preset's recipe,
+/// [`RunConfig::of`], with every flag given on the command line winning),
+/// and the `--total-steps` given on the command line, if any (with
+/// `--resume`, it extends the run).
+fn parse_cli() -> Result<(Cli, RunConfig, Option<u64>)> {
     use clap::{parser::ValueSource, CommandFactory, FromArgMatches};
     let matches = Cli::command().get_matches();
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
@@ -143,19 +142,18 @@ fn parse_cli() -> Result<(Cli, RunConfig)> {
         run.model = RobotModel::load(p).with_context(|| format!("loading {}", p.display()))?;
     }
     run.validate()?;
-    let mut cli = cli;
-    cli.resumed_total_steps = given("total_steps").then_some(run.train.ppo.total_steps);
-    Ok((cli, run))
+    let total_steps = given("total_steps").then_some(run.train.ppo.total_steps);
+    Ok((cli, run, total_steps))
 }
 
 fn main() {
-    if let Err(e) = parse_cli().and_then(|(cli, run_cfg)| run(cli, run_cfg)) {
+    if let Err(e) = parse_cli().and_then(|(cli, run_cfg, steps)| run(cli, run_cfg, steps)) {
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }
 }
 
-fn run(cli: Cli, run_cfg: RunConfig) -> Result<()> {
+fn run(cli: Cli, run_cfg: RunConfig, given_total_steps: Option<u64>) -> Result<()> {
     // candle gets one thread (at PPO sizes more are slower), the envs their own pool.
     std::env::set_var("RAYON_NUM_THREADS", "1");
     let _ = rayon::ThreadPoolBuilder::new()
@@ -169,8 +167,7 @@ fn run(cli: Cli, run_cfg: RunConfig) -> Result<()> {
     let (mut trainer, dir) = match &cli.resume {
         Some(path) => {
             let dir = RunDir::open(path)?;
-            let total_steps = cli.resumed_total_steps;
-            let (trainer, _restarted) = resume(&dir, threads, total_steps)?;
+            let (trainer, _restarted) = resume(&dir, threads, given_total_steps)?;
             (trainer, dir)
         }
         None => {
