@@ -184,6 +184,9 @@ pub struct CatEnv {
     servo_limits: [f64; ACT_DIM],
     /// The rapier landing, from touch-down on (with `cfg.landing`).
     landing: Option<Landing>,
+    /// The observation space's bounds, which [`CatEnv::observe`] clamps to.
+    obs_low: [f32; OBS_DIM],
+    obs_high: [f32; OBS_DIM],
 }
 
 impl CatEnv {
@@ -207,7 +210,7 @@ impl CatEnv {
             l.validate()?;
         }
         let flight = Flight::new(&cfg.model, &Release::paper(), flight_config(&cfg))?;
-        Ok(CatEnv {
+        let mut env = CatEnv {
             landing: None,
             dt: 1.0 / cfg.control_hz,
             servo_limits: cfg.model.servos.rate_limit_rad_s,
@@ -218,7 +221,17 @@ impl CatEnv {
             episode_return: 0.0,
             steps: 0,
             done: true,
-        })
+            obs_low: [0.0; OBS_DIM],
+            obs_high: [0.0; OBS_DIM],
+        };
+        env.set_bounds();
+        Ok(env)
+    }
+
+    fn set_bounds(&mut self) {
+        let space = self.observation_space();
+        self.obs_low.copy_from_slice(&space.low);
+        self.obs_high.copy_from_slice(&space.high);
     }
 
     pub fn config(&self) -> &EnvConfig {
@@ -230,7 +243,7 @@ impl CatEnv {
         let t_max = self.cfg.max_time_s + self.cfg.landing.map_or(0.0, |l| l.duration_s);
         observation_space(
             &self.cfg.model,
-            self.cfg.randomization.servo_limit_spread,
+            &self.cfg.randomization,
             self.cfg.landing.is_some(),
             t_max as f32 + self.dt as f32,
         )
@@ -495,8 +508,17 @@ impl CatEnv {
     }
 
     /// The current observation (see [`crate::spaces::OBS_NAMES`]): of the flight, or of the
-    /// rapier robot during the landing.
+    /// rapier robot during the landing, clamped into the observation space
+    /// (the gyro saturates at its full scale; see [`observation_space`]).
     pub fn observe(&self) -> [f32; OBS_DIM] {
+        let mut obs = self.observe_unclamped();
+        for ((o, lo), hi) in obs.iter_mut().zip(&self.obs_low).zip(&self.obs_high) {
+            *o = o.clamp(*lo, *hi);
+        }
+        obs
+    }
+
+    fn observe_unclamped(&self) -> [f32; OBS_DIM] {
         if let Some(l) = &self.landing {
             return l.observation(self.flight.time_s());
         }
@@ -526,6 +548,7 @@ impl CatEnv {
     pub fn set_randomization(&mut self, randomization: Randomization) -> Result<(), EnvError> {
         randomization.check()?;
         self.cfg.randomization = randomization;
+        self.set_bounds();
         Ok(())
     }
 

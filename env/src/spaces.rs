@@ -11,6 +11,7 @@
 //! gravity directions are unit vectors; rates are rad/s.
 
 use crate::model::RobotModel;
+use crate::release::Randomization;
 use nalgebra::Vector3;
 
 /// Length of an observation.
@@ -176,14 +177,32 @@ pub fn pack_observation(s: &ObservedState) -> [f32; OBS_DIM] {
     ]
 }
 
-/// The observation space of a robot `model` whose servo rate limits vary by
-/// up to ± `servo_limit_spread`, whose episodes last at most `t_max_s`, and
-/// (`with_landing`) go on through a rapier landing, where an impact can force
-/// the joints past their servo's rate and (rapier's soft) joint limits, so
-/// those bounds are open.
+/// The gyroscope's full scale, rad/s: ±4000 °/s, the widest range of MEMS
+/// IMUs (e.g. TDK ICM-42686-P). The gyro observation saturates there. Random
+/// actions reach 30 rad/s in flight and 53 rad/s in a landing's impact.
+pub const GYRO_FULL_SCALE_RAD_S: f32 = 69.81;
+
+/// The declared range of the privileged angular momentum, ± kg m²/s. In
+/// flight it is the release's, at most 0.05 kg m²/s in the `robust` preset;
+/// random actions reach 1.55 kg m²/s in a landing's impact.
+pub const ANGULAR_MOMENTUM_RANGE: f32 = 5.0;
+
+/// The observation space of a robot `model` released by `randomization`,
+/// whose episodes last at most `t_max_s`, and (`with_landing`) go on through
+/// a rapier landing. Every bound is finite without a landing:
+/// * joints and their rates: the joint limits and servo rate limits (the
+///   largest that `servo_limit_spread` draws);
+/// * the gyro: its full scale, [`GYRO_FULL_SCALE_RAD_S`];
+/// * height: from the ground to the highest release (the robot falls from
+///   rest); vertical velocity: ± g `t_max_s`;
+/// * angular momentum: ± [`ANGULAR_MOMENTUM_RANGE`].
+///
+/// An impact can force the joints past their servo's rate and (rapier's
+/// soft) joint limits, and bounce the robot: with a landing those bounds are
+/// open. [`crate::CatEnv`] clamps every observation into its space.
 pub fn observation_space(
     model: &RobotModel,
-    servo_limit_spread: f64,
+    randomization: &Randomization,
     with_landing: bool,
     t_max_s: f32,
 ) -> Space {
@@ -191,33 +210,35 @@ pub fn observation_space(
     let inf = f32::INFINITY;
     let lim = model
         .joint_rate_limits()
-        .map(|v| v as f32 * (1.0 + servo_limit_spread as f32));
+        .map(|v| v as f32 * (1.0 + randomization.servo_limit_spread as f32));
     let [l, u] = model.limits.leg_swing_rad.map(|v| v as f32);
     let [wl, wu] = model.limits.waist_bend_rad.map(|v| v as f32);
-    // An impact can force joints past their servo's rate and (rapier's soft)
-    // joint limits: with a landing phase those bounds are open.
-    let (lim, [l, u], [wl, wu]) = match with_landing {
-        false => (lim, [l, u], [wl, wu]),
-        true => ([inf; 5], [-inf, inf], [-inf, inf]),
+    let g = GYRO_FULL_SCALE_RAD_S;
+    let am = ANGULAR_MOMENTUM_RANGE;
+    let h_max = randomization.drop_height_m[1] as f32;
+    let v_max = (crate::flight::GRAVITY as f32) * t_max;
+    let (lim, [l, u], [wl, wu], h_max, v_max) = match with_landing {
+        false => (lim, [l, u], [wl, wu], h_max, v_max),
+        true => ([inf; 5], [-inf, inf], [-inf, inf], inf, inf),
     };
     // Fixed-size arrays, in OBS_NAMES' order, so a bound cannot go missing.
     #[rustfmt::skip]
     let low: [f32; OBS_DIM] = [
         l, l, -1.0, -1.0, wl, -1.0, -1.0, // joints
         -lim[0], -lim[1], -lim[2], -lim[3], -lim[4], // joint rates
-        -inf, -inf, -inf, -1.0, -1.0, -1.0, // gyro, front gravity
-        0.0, 0.0, -inf, // time, height, vertical velocity
+        -g, -g, -g, -1.0, -1.0, -1.0, // gyro, front gravity
+        0.0, 0.0, -v_max, // time, height, vertical velocity
         -1.0, -1.0, -1.0, // back gravity
-        -inf, -inf, -inf, // angular momentum
+        -am, -am, -am, // angular momentum
     ];
     #[rustfmt::skip]
     let high: [f32; OBS_DIM] = [
         u, u, 1.0, 1.0, wu, 1.0, 1.0,
         lim[0], lim[1], lim[2], lim[3], lim[4],
-        inf, inf, inf, 1.0, 1.0, 1.0,
-        t_max, inf, inf,
+        g, g, g, 1.0, 1.0, 1.0,
+        t_max, h_max, v_max,
         1.0, 1.0, 1.0,
-        inf, inf, inf,
+        am, am, am,
     ];
     Space {
         low: low.to_vec(),

@@ -31,7 +31,8 @@ pub struct VecEnv {
     pool: rayon::ThreadPool,
     /// N × OBS_DIM current observations.
     pub obs: Vec<f32>,
-    pub rewards: Vec<f32>,
+    /// The step's rewards, as [`crate::StepResult::reward`].
+    pub rewards: Vec<f64>,
     pub terminated: Vec<bool>,
     pub truncated: Vec<bool>,
     /// N × OBS_DIM: the last observation of an episode that ended this step.
@@ -114,6 +115,32 @@ impl VecEnv {
         })
     }
 
+    /// Reset every environment, environment i from `seeds[i]`, or with `None`
+    /// each from where its own random stream is. The step buffers are cleared.
+    pub fn reset(&mut self, seeds: Option<&[u64]>) -> Result<(), EnvError> {
+        let n = self.envs.len();
+        if let Some(s) = seeds {
+            if s.len() != n {
+                return Err(EnvError::Config(format!(
+                    "expected {n} seeds (one per env), got {}",
+                    s.len()
+                )));
+            }
+        }
+        self.for_each_env(|i, env, o| {
+            let (first, _) = env.reset(seeds.map(|s| s[i]))?;
+            o.copy_from_slice(&first);
+            Ok(())
+        })?;
+        self.rewards.fill(0.0);
+        self.terminated.fill(false);
+        self.truncated.fill(false);
+        self.final_obs.fill(0.0);
+        self.final_outcome.fill(None);
+        self.clipped.fill(0);
+        Ok(())
+    }
+
     /// Step every environment with `actions` (N × ACT_DIM, row-major). A non-finite
     /// action anywhere is refused before any environment moves.
     pub fn step(&mut self, actions: &[f32]) -> Result<(), EnvError> {
@@ -157,7 +184,7 @@ impl VecEnv {
                     |((((((((env, o), fo), a), r), te), tr), out), cl)| -> Result<(), EnvError> {
                         let a: &[f32; ACT_DIM] = a.try_into().expect("chunks of ACT_DIM");
                         let s = env.step(a)?;
-                        *r = s.reward as f32;
+                        *r = s.reward;
                         *te = s.terminated;
                         *tr = s.truncated;
                         *cl = s.info.clipped.iter().filter(|c| **c).count() as u8;

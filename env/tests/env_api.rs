@@ -3,6 +3,7 @@
 
 use cat_env::{ActionMode, CatEnv, EnvConfig, EnvError, Randomization, VecEnv};
 use cat_env::{ACT_DIM, OBS_DIM};
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -29,6 +30,15 @@ fn spaces_contain_every_observation_and_flags_are_exclusive() {
     let mut episodes = 0;
     while episodes < 40 {
         assert!(space.contains(&obs), "{obs:?}");
+        // The flight never reaches the bounds declared for unbounded
+        // quantities, so clamping into the space leaves its observations as
+        // they are (the gyro's full scale, the momentum's range, ± g t_max).
+        for i in (12..15).chain([20]).chain(24..27) {
+            assert!(
+                obs[i] > space.low[i] && obs[i] < space.high[i],
+                "{i}: {obs:?}"
+            );
+        }
         let s = env.step(&random_action(&mut rng, 1.2)).unwrap();
         assert!(!(s.terminated && s.truncated));
         obs = s.obs;
@@ -138,7 +148,7 @@ fn vec_env_is_bit_for_bit_the_same_for_any_thread_count() {
                 .map(|_| rng.random_range(-1.0..1.0))
                 .collect();
             v.step(&actions).unwrap();
-            out.extend(v.obs.iter().map(|x| x.to_bits()));
+            out.extend(v.obs.iter().map(|x| u64::from(x.to_bits())));
             out.extend(v.rewards.iter().map(|x| x.to_bits()));
         }
         out
