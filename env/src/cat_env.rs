@@ -21,6 +21,7 @@ use crate::flight::{Energy, Flight, FlightConfig, FlightError, Release, DEFAULT_
 use crate::landing::{Landing, LandingConfig, LandingError, LandingReport};
 use crate::model::RobotModel;
 use crate::release::{Preset, Randomization};
+use crate::render::{cylinders, render, BodyPoses, Camera};
 use crate::reward::{RewardConfig, TouchDownPose};
 use crate::spaces::{
     observation_space, pack_observation, ObservedState, Space, ACT_DIM, ACT_NAMES, OBS_DIM,
@@ -95,6 +96,8 @@ pub struct TracePoint {
     pub joints_rad: [f64; 5],
     /// Servo commands in force from `t_s`, rad/s at the servo side.
     pub servo_rates: [f64; 5],
+    /// Every body's pose, for pictures.
+    pub poses: BodyPoses,
 }
 
 /// Why the environment refused something.
@@ -339,6 +342,7 @@ impl CatEnv {
                     t_s: f.time_s(),
                     joints_rad: f.joint_angles(),
                     servo_rates: table.command_at(f.time_s()),
+                    poses: f.body_poses(),
                 });
             }
         };
@@ -560,6 +564,22 @@ impl CatEnv {
     /// The rapier landing of this episode, from touch-down on (with `landing` set).
     pub fn landing(&self) -> Option<&Landing> {
         self.landing.as_ref()
+    }
+
+    /// The four bodies' poses now: of the flight, or of the rapier robot
+    /// during the landing.
+    pub fn body_poses(&self) -> BodyPoses {
+        match &self.landing {
+            Some(l) => l.robot().body_poses(),
+            None => self.flight.body_poses(),
+        }
+    }
+
+    /// The robot now, drawn from the fixed [`Camera::DROP`]: `width` ×
+    /// `height` RGB bytes, row-major from the top.
+    pub fn render(&self, width: usize, height: usize) -> Vec<u8> {
+        let cyl = cylinders(&self.cfg.model, &self.body_poses());
+        render(&cyl, &Camera::DROP, width, height)
     }
 
     /// Whether the current episode has ended.

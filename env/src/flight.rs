@@ -678,6 +678,11 @@ impl Flight {
         self.com_position_at(self.time) + rot * (self.shape.bodies[i].com - self.shape.com)
     }
 
+    /// Every body's (position, rotation), as [`crate::render`] draws them.
+    pub fn body_poses(&self) -> crate::render::BodyPoses {
+        std::array::from_fn(|i| (self.body_position(i), self.body_rotation(i)))
+    }
+
     /// World position of the waist point O, m.
     pub fn waist_position(&self) -> Vector3<f64> {
         let rot = self.attitude().to_rotation_matrix().into_inner();

@@ -180,6 +180,9 @@ pub struct LandingSample {
     pub ground_force_n: f64,
     /// Kinetic energy, J.
     pub kinetic_energy_j: f64,
+    /// Every body's pose, for pictures.
+    #[serde(skip)]
+    pub poses: crate::render::BodyPoses,
 }
 
 /// A landing in progress: rapier from the touch-down on, with the servos.
@@ -359,6 +362,7 @@ impl Landing {
                 slip_rad: std::array::from_fn(|j| q[j] - self.servo_ref[j].angle),
                 ground_force_n: force.norm(),
                 kinetic_energy_j: self.robot.kinetic_energy(),
+                poses: self.robot.body_poses(),
             });
         }
         self.touching = touching;

@@ -14,6 +14,7 @@
 //! * [`metrics`]: flip angle, landing tilt, landing-ready.
 //! * [`rapier_robot`]: the robot as a rapier3d multibody.
 //! * [`landing`]: rapier3d after touch-down: the impact, the servos, the report.
+//! * [`render`]: a picture of the robot (its cylinders ray-cast, shaded, over the ground).
 //!
 //! The environment:
 //! * [`spaces`]: the observation and action spec (names, bounds, mirror signs, packing).
@@ -31,6 +32,7 @@ pub mod metrics;
 pub mod model;
 pub mod rapier_robot;
 pub mod release;
+pub mod render;
 pub mod reward;
 pub mod servo;
 pub mod spaces;

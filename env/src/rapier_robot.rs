@@ -577,6 +577,11 @@ impl RapierRobot {
         *self.bodies[self.handles[i]].translation()
     }
 
+    /// The four bodies' (position, rotation), as [`crate::render`] draws them.
+    pub fn body_poses(&self) -> crate::render::BodyPoses {
+        std::array::from_fn(|i| (self.body_position(i), self.body_rotation(i)))
+    }
+
     /// Velocity of body `i`'s centre of mass and its angular velocity, world.
     pub fn body_velocity(&self, i: usize) -> (Vector3<f64>, Vector3<f64>) {
         let rb = &self.bodies[self.handles[i]];

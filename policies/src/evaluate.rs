@@ -152,6 +152,7 @@ pub fn run_episode(
                         t_s: t,
                         joints_rad: env.flight().joint_angles(),
                         servo_rates: rates,
+                        poses: env.flight().body_poses(),
                     });
                 }
                 let action: [f32; ACT_DIM] = std::array::from_fn(|j| rates[j] as f32);
@@ -163,6 +164,7 @@ pub fn run_episode(
                             t_s: env.flight().time_s(),
                             joints_rad: env.flight().joint_angles(),
                             servo_rates: [0.0; 5],
+                            poses: env.flight().body_poses(),
                         });
                     }
                     break outcome;

@@ -10,10 +10,12 @@
 //! * [`export`]: the firmware export to C (tables, actors, int8).
 //! * [`report`]: one release's figures as JSON and a table.
 //! * [`plot`]: PNG plots.
+//! * [`animate`]: an episode as a GIF (the env's picture of the robot, with figures).
 //!
 //! Servo tables and flying them exactly are physics: they live in
 //! [`cat_env::table`].
 
+pub mod animate;
 pub mod evaluate;
 pub mod export;
 pub mod learned;

@@ -37,6 +37,20 @@ struct Common {
     max_step: f64,
 }
 
+/// Which policy to fly.
+#[derive(Args)]
+struct PolicySpec {
+    /// `paper` (the paper's schedule for --beta, --leg-rate), `table:FILE.csv`, or a run folder of `train`.
+    #[arg(long, default_value = "paper")]
+    policy: String,
+    /// Swing angle β of the paper schedule, degrees.
+    #[arg(long, default_value_t = 60.0)]
+    beta: f64,
+    /// Leg joint rate ω_L of the paper schedule, rad/s.
+    #[arg(long, default_value_t = 8.0)]
+    leg_rate: f64,
+}
+
 impl Common {
     /// The robot model, once the shared flags are checked.
     fn model(&self) -> Result<RobotModel> {
@@ -56,15 +70,8 @@ enum Command {
     /// Evaluate a policy: one release (the model's figures) or many (their distribution).
     #[command(allow_negative_numbers = true)]
     Eval {
-        /// `paper` (the paper's schedule for --beta, --leg-rate), `table:FILE.csv`, or a run folder of `train`.
-        #[arg(long, default_value = "paper")]
-        policy: String,
-        /// Swing angle β of the paper schedule, degrees.
-        #[arg(long, default_value_t = 60.0)]
-        beta: f64,
-        /// Leg joint rate ω_L of the paper schedule, rad/s.
-        #[arg(long, default_value_t = 8.0)]
-        leg_rate: f64,
+        #[command(flatten)]
+        spec: PolicySpec,
         /// No ground: fly to this time, s (the paper's studies use 0.65). Default: the 2 m drop to touch-down.
         #[arg(long, conflicts_with = "episodes")]
         free_fall: Option<f64>,
@@ -112,6 +119,41 @@ enum Command {
         /// With --landing rapier: plot tilts, joint slips, ground force and kinetic energy after touch-down to this PNG.
         #[arg(long)]
         landing_plot: Option<PathBuf>,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Draw one release of a policy, from release to rest, as a GIF.
+    #[command(allow_negative_numbers = true)]
+    Animate {
+        #[command(flatten)]
+        spec: PolicySpec,
+        /// Release preset: the model's exact release, or randomised ones.
+        #[arg(long, value_enum, default_value_t = Preset::Paper)]
+        preset: Preset,
+        /// Seed of the release (as `eval --seed` for one episode).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// After touch-down: the animation ends there, or goes on through the rapier landing.
+        #[arg(long, value_enum, default_value_t = AfterTouchDown::Rapier)]
+        landing: AfterTouchDown,
+        /// With --landing rapier: the servos hold the touch-down shape or follow the policy.
+        #[arg(long, value_enum, default_value_t = LandingServos::Hold)]
+        landing_servos: LandingServos,
+        /// With --landing rapier: simulated time after touch-down, s.
+        #[arg(long, default_value_t = 1.0)]
+        landing_time: f64,
+        /// With --landing rapier: the servos' stall torque at the servo shaft, N m.
+        #[arg(long, default_value_t = LandingConfig::default().stall_torque_nm)]
+        landing_stall_torque: f64,
+        /// Frames per second of real time (GIF delays are whole 1/100 s: 25 and 50 are exact).
+        #[arg(long, default_value_t = 25.0)]
+        fps: f64,
+        /// Frame width and height, pixels.
+        #[arg(long, num_args = 2, value_names = ["W", "H"], default_values_t = [480, 600])]
+        size: Vec<usize>,
+        /// The GIF to write (atomically).
+        #[arg(long)]
+        out: PathBuf,
         #[command(flatten)]
         common: Common,
     },
@@ -235,13 +277,48 @@ struct SearchArgs {
 
 /// A policy from its command-line spec, and the checkpoint's metadata when
 /// it is a learned one. What flying it will assume is said on stderr.
+/// The env config for flying a policy on `preset`: a learned policy (`meta`)
+/// flies the robot and control rate it was trained on.
+fn episode_config(
+    common: &Common,
+    given_model: RobotModel,
+    preset: Preset,
+    meta: Option<&CheckpointMeta>,
+) -> EnvConfig {
+    let mut cfg = EnvConfig::for_preset(preset, given_model, ActionMode::ServoRates);
+    cfg.max_step_s = common.max_step;
+    if let Some(meta) = meta {
+        cfg.control_hz = meta.control_hz;
+        cfg.max_time_s = meta.max_time_s;
+        match &common.model {
+            None => cfg.model = meta.model,
+            Some(p) if meta.model != given_model => eprintln!(
+                "warning: the policy was trained on another robot than {}: flying that one",
+                p.display()
+            ),
+            Some(_) => {}
+        }
+        if meta.preset != preset {
+            eprintln!(
+                "note: the policy was trained on the `{}` preset, evaluated on `{preset}`",
+                meta.preset
+            );
+        }
+    }
+    cfg
+}
+
 fn parse_policy(
-    spec: &str,
-    beta_deg: f64,
-    leg_rate: f64,
+    spec: &PolicySpec,
     int8: bool,
     model: &RobotModel,
 ) -> Result<(Box<dyn Policy>, Option<CheckpointMeta>)> {
+    let PolicySpec {
+        policy: spec,
+        beta: beta_deg,
+        leg_rate,
+    } = spec;
+    let (spec, beta_deg, leg_rate) = (spec.as_str(), *beta_deg, *leg_rate);
     let learned = |path: &std::path::Path| {
         LearnedPolicy::load(path).with_context(|| format!("loading the policy of {spec}"))
     };
@@ -430,9 +507,7 @@ fn main() {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Eval {
-            policy,
-            beta,
-            leg_rate,
+            spec,
             free_fall,
             episodes,
             preset,
@@ -462,28 +537,8 @@ fn run(cli: Cli) -> Result<()> {
                 "--landing-plot draws one release's landing: drop --episodes"
             );
             let given_model = common.model()?;
-            let (policy, meta) = parse_policy(&policy, beta, leg_rate, int8, &given_model)?;
-            let mut cfg = EnvConfig::for_preset(preset, given_model, ActionMode::ServoRates);
-            cfg.max_step_s = common.max_step;
-            if let Some(meta) = &meta {
-                // A learned policy flies the robot and control rate it was trained on.
-                cfg.control_hz = meta.control_hz;
-                cfg.max_time_s = meta.max_time_s;
-                match &common.model {
-                    None => cfg.model = meta.model,
-                    Some(p) if meta.model != given_model => eprintln!(
-                        "warning: the policy was trained on another robot than {}: flying that one",
-                        p.display()
-                    ),
-                    Some(_) => {}
-                }
-                if meta.preset != preset {
-                    eprintln!(
-                        "note: the policy was trained on the `{}` preset, evaluated on `{preset}`",
-                        meta.preset
-                    );
-                }
-            }
+            let (policy, meta) = parse_policy(&spec, int8, &given_model)?;
+            let mut cfg = episode_config(&common, given_model, preset, meta.as_ref());
             let model = cfg.model;
             let actions = match stochastic {
                 true => Actions::Sampled,
@@ -616,6 +671,65 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 print!("{}", report.to_table());
             }
+        }
+        Command::Animate {
+            spec,
+            preset,
+            seed,
+            landing,
+            landing_servos,
+            landing_time,
+            landing_stall_torque,
+            fps,
+            size,
+            out,
+            common,
+        } => {
+            bounded("landing-time", landing_time, 0.0, 10.0)?;
+            bounded("landing-stall-torque", landing_stall_torque, 0.01, 100.0)?;
+            bounded("fps", fps, 1.0, 100.0)?;
+            let [width, height] = [size[0], size[1]];
+            bounded("size W", width as f64, 16.0, 2048.0)?;
+            bounded("size H", height as f64, 16.0, 2048.0)?;
+            let given_model = common.model()?;
+            let (policy, meta) = parse_policy(&spec, false, &given_model)?;
+            let mut cfg = episode_config(&common, given_model, preset, meta.as_ref());
+            if landing == AfterTouchDown::Rapier {
+                cfg.landing = Some(LandingConfig {
+                    duration_s: landing_time,
+                    servos: landing_servos,
+                    stall_torque_nm: landing_stall_torque,
+                    record_trace: true,
+                    ..LandingConfig::default()
+                });
+            }
+            let episode = run_episode(policy.as_ref(), &cfg, seed, RunOptions::TRACED)?;
+            let anim = cat_policies::animate::AnimationConfig { width, height, fps };
+            let frames = cat_policies::animate::keyframes(&episode, fps);
+            let title = format!("{} ({preset}, seed {seed})", spec.policy);
+            let bytes = cat_policies::animate::gif(&cfg.model, &frames, &title, &anim)?;
+            cat_env::io::write_atomic(&out, &bytes)?;
+            let o = &episode.outcome;
+            let rest = o.landing.map_or(String::new(), |l| {
+                format!(
+                    "; at rest {:.1}°/{:.1}° after {:.1} s, {}",
+                    l.rest_tilt_front_deg,
+                    l.rest_tilt_back_deg,
+                    l.duration_s,
+                    if l.on_feet {
+                        "on its feet"
+                    } else {
+                        "not on its feet"
+                    }
+                )
+            });
+            eprintln!(
+                "wrote {} ({} frames at {fps} fps): touch-down tilts {:.2}°/{:.2}°{rest}",
+                out.display(),
+                frames.len(),
+                o.tilt_front_deg,
+                o.tilt_back_deg
+            );
         }
         Command::Export {
             policy,

@@ -201,3 +201,61 @@ fn many_landings_are_counted_by_outcome_deterministically_and_in_the_csv() {
     // Twice the servo torque is another landing.
     assert_ne!(run("2")["landing"], a["landing"]);
 }
+
+/// The GIF's frames, decoded: (count, total delay in 1/100 s, first, last).
+fn gif_frames(path: &Path) -> (usize, u32, Vec<u8>, Vec<u8>) {
+    let mut opts = gif::DecodeOptions::new();
+    opts.set_color_output(gif::ColorOutput::RGBA);
+    let mut d = opts.read_info(std::fs::File::open(path).unwrap()).unwrap();
+    let (mut n, mut delay, mut first, mut last) = (0, 0u32, Vec::new(), Vec::new());
+    while let Some(f) = d.read_next_frame().unwrap() {
+        if n == 0 {
+            first = f.buffer.to_vec();
+        }
+        last = f.buffer.to_vec();
+        delay += u32::from(f.delay);
+        n += 1;
+    }
+    (n, delay, first, last)
+}
+
+#[test]
+fn animate_draws_release_to_rest_at_25_frames_a_second() {
+    let dir = tempfile::tempdir().unwrap();
+    let flight = dir.path().join("flight.gif");
+    let (ok, err) = policies(&[
+        "animate",
+        "--landing",
+        "none",
+        "--size",
+        "48",
+        "60",
+        "--out",
+        flight.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    // The exact drop touches down at 0.62 s: frames at 0, 0.04, ... 0.60 and the touch-down.
+    let (n, delay, first, last) = gif_frames(&flight);
+    assert_eq!(n, 17, "{err}");
+    assert_eq!(delay, 16 * 4 + 100, "4/100 s a frame, the last held 1 s");
+    assert_ne!(first, last, "the robot moved");
+    let landed = dir.path().join("landed.gif");
+    let (ok, err) = policies(&[
+        "animate",
+        "--landing-time",
+        "0.5",
+        "--size",
+        "48",
+        "60",
+        "--out",
+        landed.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(err.contains("at rest"), "{err}");
+    assert!(
+        gif_frames(&landed).0 >= n + 12,
+        "half a second more at 25 fps"
+    );
+    let (ok, err) = policies(&["animate", "--fps", "0", "--out", "x.gif"]);
+    assert!(!ok && err.contains("fps"), "{err}");
+}
