@@ -1,0 +1,439 @@
+//! `catrobot._catrobot`: the cat robot env for Python, a thin PyO3 layer over
+//! the `env` crate. The Gymnasium classes (`catrobot.CatRobotEnv`,
+//! `catrobot.CatRobotVectorEnv`) are written in Python over these two types;
+//! they check the actions' shape and dtype, this layer everything the Rust
+//! env checks (finite actions, configs), as `ValueError`s naming the field.
+//!
+//! * [`Env`]: one [`CatEnv`]; `reset(seed)`, `step(action)`.
+//! * [`VecEnv`]: the Rust [`cat_env::VecEnv`] (same-step autoreset); its
+//!   `step` releases the GIL while the rayon pool steps every env.
+//!
+//! Configs come in as Python dicts of the Rust structs' serde field names,
+//! laid over their defaults ([`overlay`]), so the names are the docs' names.
+
+use cat_env::dynamics::BODY_NAMES;
+use cat_env::{
+    ActionMode, CatEnv, EnvConfig, EnvError, EpisodeOutcome, LandingConfig, LandingReport, Preset,
+    RewardConfig, RobotModel, Space, ACT_DIM, ACT_NAMES, OBS_DIM, OBS_NAMES,
+};
+use numpy::{
+    PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyUntypedArrayMethods,
+};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
+
+/// A Rust error as a Python exception: the caller's mistakes (an action, a
+/// config) are `ValueError`s, anything else a `RuntimeError`.
+fn to_py(e: EnvError) -> PyErr {
+    match e {
+        EnvError::NonFiniteAction { .. }
+        | EnvError::Config(_)
+        | EnvError::Randomization(_)
+        | EnvError::EpisodeOver => PyValueError::new_err(e.to_string()),
+        _ => PyRuntimeError::new_err(e.to_string()),
+    }
+}
+
+/// `T::default()` with the entries of `dict` laid over it, each checked
+/// against the default's field: an unknown name, a non-finite number, a
+/// boolean where a number goes and the like are refused by name, as `what[name]`.
+fn overlay<T>(what: &str, dict: Option<&Bound<'_, PyDict>>, default: T) -> PyResult<T>
+where
+    T: serde::Serialize + serde::de::DeserializeOwned,
+{
+    let mut value = serde_json::to_value(&default).expect("configs serialise");
+    let Some(dict) = dict else {
+        return Ok(default);
+    };
+    let fields = value.as_object_mut().expect("configs are structs");
+    for (k, v) in dict.iter() {
+        let key: String = k
+            .extract()
+            .map_err(|_| PyValueError::new_err(format!("{what}: keys must be strings, got {k}")))?;
+        let Some(slot) = fields.get_mut(&key) else {
+            let mut known: Vec<&String> = fields.keys().collect();
+            known.sort();
+            return Err(PyValueError::new_err(format!(
+                "{what}[{key:?}]: no such field (known: {})",
+                known
+                    .iter()
+                    .map(|s| s.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        };
+        let bad = |expected: &str| {
+            PyValueError::new_err(format!("{what}[{key:?}] must be {expected}, got {v}"))
+        };
+        *slot = match slot {
+            serde_json::Value::Bool(_) => {
+                if !v.is_instance_of::<PyBool>() {
+                    return Err(bad("a bool"));
+                }
+                serde_json::Value::Bool(v.extract()?)
+            }
+            serde_json::Value::String(_) => {
+                if !v.is_instance_of::<PyString>() {
+                    return Err(bad("a string"));
+                }
+                serde_json::Value::String(v.extract()?)
+            }
+            serde_json::Value::Number(n) if n.is_u64() && !n.is_f64() => {
+                if v.is_instance_of::<PyBool>() || !v.is_instance_of::<PyInt>() {
+                    return Err(bad("a whole number"));
+                }
+                let x: u64 = v.extract().map_err(|_| bad("a whole number ≥ 0"))?;
+                serde_json::Value::from(x)
+            }
+            serde_json::Value::Number(_) => {
+                if v.is_instance_of::<PyBool>()
+                    || !(v.is_instance_of::<PyFloat>() || v.is_instance_of::<PyInt>())
+                {
+                    return Err(bad("a number"));
+                }
+                let x: f64 = v.extract()?;
+                match serde_json::Number::from_f64(x) {
+                    Some(n) => serde_json::Value::Number(n),
+                    None => return Err(bad("a finite number")),
+                }
+            }
+            _ => return Err(bad("(a field that cannot be set from Python)")),
+        };
+    }
+    serde_json::from_value(value).map_err(|e| PyValueError::new_err(format!("{what}: {e}")))
+}
+
+/// The env config of the Python constructors' arguments.
+fn env_config(
+    preset: &str,
+    action_mode: &str,
+    reward: Option<&Bound<'_, PyDict>>,
+    landing: Option<&Bound<'_, PyDict>>,
+    use_landing: bool,
+) -> PyResult<EnvConfig> {
+    let preset = match preset {
+        "paper" => Preset::Paper,
+        "robust" => Preset::Robust,
+        p => {
+            return Err(PyValueError::new_err(format!(
+                "preset must be \"paper\" or \"robust\", got {p:?}"
+            )))
+        }
+    };
+    let action_mode = match action_mode {
+        "normalized" => ActionMode::Normalized,
+        "servo_rates" => ActionMode::ServoRates,
+        m => {
+            return Err(PyValueError::new_err(format!(
+                "action_mode must be \"normalized\" or \"servo_rates\", got {m:?}"
+            )))
+        }
+    };
+    let mut cfg = EnvConfig::for_preset(preset, RobotModel::paper(), action_mode);
+    cfg.reward = overlay("reward", reward, RewardConfig::default())?;
+    if use_landing {
+        let l: LandingConfig = overlay("landing", landing, LandingConfig::default())?;
+        l.validate()
+            .map_err(|e| PyValueError::new_err(format!("landing: {e}")))?;
+        cfg.landing = Some(l);
+    }
+    Ok(cfg)
+}
+
+/// A space as (low, high, names).
+type SpaceParts = (Vec<f32>, Vec<f32>, Vec<&'static str>);
+
+fn spaces(env: &CatEnv) -> (SpaceParts, SpaceParts) {
+    let parts = |s: Space| (s.low, s.high, s.names);
+    (parts(env.observation_space()), parts(env.action_space()))
+}
+
+/// The outcome of an episode as the `info` of its last step, in the names
+/// of `policies eval --json`.
+fn outcome_dict<'py>(py: Python<'py>, o: &EpisodeOutcome) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("flip_deg", o.flip_deg)?;
+    d.set_item("tilt_front_deg", o.tilt_front_deg)?;
+    d.set_item("tilt_back_deg", o.tilt_back_deg)?;
+    d.set_item("energy_j", o.energy.total_j())?;
+    d.set_item("w1_j", o.energy.w1_j())?;
+    d.set_item("w2_j", o.energy.w2_j())?;
+    d.set_item("w7_j", o.energy.w7_j())?;
+    d.set_item("landing_ready", o.landing_ready)?;
+    d.set_item("success", o.success)?;
+    d.set_item("touchdown_s", o.touchdown_s)?;
+    d.set_item("first_contact", o.first_contact.map(|b| BODY_NAMES[b]))?;
+    d.set_item("episode_return", o.episode_return)?;
+    d.set_item("episode_length", o.length)?;
+    if let Some(l) = &o.landing {
+        d.set_item("landing", landing_dict(py, l)?)?;
+    }
+    Ok(d)
+}
+
+fn landing_dict<'py>(py: Python<'py>, l: &LandingReport) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("on_feet", l.on_feet)?;
+    d.set_item("at_rest", l.at_rest)?;
+    d.set_item("rest_tilt_front_deg", l.rest_tilt_front_deg)?;
+    d.set_item("rest_tilt_back_deg", l.rest_tilt_back_deg)?;
+    d.set_item("peak_force_n", l.peak_force_n)?;
+    d.set_item("energy_after_touchdown_j", l.energy_after_touchdown_j)?;
+    d.set_item("kinetic_energy_end_j", l.kinetic_energy_end_j)?;
+    d.set_item("duration_s", l.duration_s)?;
+    Ok(d)
+}
+
+/// What `Env.step` returns: (obs, reward, terminated, truncated, info).
+type StepOut<'py> = (
+    Bound<'py, PyArray1<f32>>,
+    f64,
+    bool,
+    bool,
+    Bound<'py, PyDict>,
+);
+
+/// What `VecEnv.step` returns: (obs, rewards, terminated, truncated, ended,
+/// final_obs, final_infos).
+type VecStepOut<'py> = (
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+    Vec<usize>,
+    Bound<'py, PyArray2<f32>>,
+    Vec<Bound<'py, PyDict>>,
+);
+
+/// One robot: `catrobot.CatRobotEnv`'s engine.
+#[pyclass(module = "catrobot._catrobot")]
+struct Env {
+    env: CatEnv,
+}
+
+#[pymethods]
+impl Env {
+    #[new]
+    #[pyo3(signature = (preset = "paper", action_mode = "normalized", reward = None, landing = None, use_landing = false))]
+    fn new(
+        preset: &str,
+        action_mode: &str,
+        reward: Option<&Bound<'_, PyDict>>,
+        landing: Option<&Bound<'_, PyDict>>,
+        use_landing: bool,
+    ) -> PyResult<Self> {
+        let cfg = env_config(preset, action_mode, reward, landing, use_landing)?;
+        Ok(Env {
+            env: CatEnv::new(cfg).map_err(to_py)?,
+        })
+    }
+
+    /// The observation and action spaces, each as (low, high, names).
+    fn spaces(&self) -> (SpaceParts, SpaceParts) {
+        spaces(&self.env)
+    }
+
+    /// Start an episode: (obs, info). `seed` restarts the env's random
+    /// stream; None continues it.
+    #[pyo3(signature = (seed = None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seed: Option<u64>,
+    ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
+        let (obs, info) = self.env.reset(seed).map_err(to_py)?;
+        let d = PyDict::new(py);
+        let r = &info.release;
+        let (roll, pitch, yaw) = r.attitude.euler_angles();
+        d.set_item("release_roll_deg", roll.to_degrees())?;
+        d.set_item("release_pitch_deg", pitch.to_degrees())?;
+        d.set_item("release_yaw_deg", yaw.to_degrees())?;
+        d.set_item("release_spin_rad_s", r.spin_rad_s.as_slice().to_vec())?;
+        d.set_item("release_height_m", r.com_height_m)?;
+        Ok((PyArray1::from_slice(py, &obs), d))
+    }
+
+    /// The robot now, from the fixed camera: a height × width × 3 uint8 image.
+    #[pyo3(signature = (width = 480, height = 600))]
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        width: usize,
+        height: usize,
+    ) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        image(py, &self.env, width, height)
+    }
+
+    /// One control step: (obs, reward, terminated, truncated, info), the
+    /// outcome in `info` on the last step. A non-finite action is a
+    /// `ValueError` and leaves the state as it was.
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: PyReadonlyArray1<'py, f32>,
+    ) -> PyResult<StepOut<'py>> {
+        let a: [f32; ACT_DIM] = action
+            .as_slice()?
+            .try_into()
+            .map_err(|_| PyValueError::new_err(format!("action must have shape ({ACT_DIM},)")))?;
+        let s = self.env.step(&a).map_err(to_py)?;
+        let info = match &s.info.outcome {
+            Some(o) => outcome_dict(py, o)?,
+            None => PyDict::new(py),
+        };
+        Ok((
+            PyArray1::from_slice(py, &s.obs),
+            s.reward,
+            s.terminated,
+            s.truncated,
+            info,
+        ))
+    }
+}
+
+/// N robots stepped in parallel: `catrobot.CatRobotVectorEnv`'s engine.
+#[pyclass(module = "catrobot._catrobot")]
+struct VecEnv {
+    inner: cat_env::VecEnv,
+}
+
+#[pymethods]
+impl VecEnv {
+    #[new]
+    #[pyo3(signature = (num_envs, preset = "paper", action_mode = "normalized", reward = None, landing = None, use_landing = false, threads = None))]
+    fn new(
+        num_envs: usize,
+        preset: &str,
+        action_mode: &str,
+        reward: Option<&Bound<'_, PyDict>>,
+        landing: Option<&Bound<'_, PyDict>>,
+        use_landing: bool,
+        threads: Option<usize>,
+    ) -> PyResult<Self> {
+        if num_envs == 0 {
+            return Err(PyValueError::new_err("num_envs must be ≥ 1, got 0"));
+        }
+        if threads == Some(0) {
+            return Err(PyValueError::new_err("threads must be ≥ 1, got 0"));
+        }
+        let cfg = env_config(preset, action_mode, reward, landing, use_landing)?;
+        let threads = threads.unwrap_or_else(|| {
+            std::thread::available_parallelism().map_or(1, |n| n.get().min(num_envs))
+        });
+        Ok(VecEnv {
+            inner: cat_env::VecEnv::new(cfg, num_envs, threads, 0).map_err(to_py)?,
+        })
+    }
+
+    /// One env's observation and action spaces, each as (low, high, names).
+    fn spaces(&self) -> (SpaceParts, SpaceParts) {
+        spaces(&self.inner.envs()[0])
+    }
+
+    /// Reset every env, env i from `seeds[i]` (None: each continues its own
+    /// random stream). Returns the observations, N × OBS_DIM.
+    #[pyo3(signature = (seeds = None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seeds: Option<Vec<u64>>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let inner = &mut self.inner;
+        py.detach(|| inner.reset(seeds.as_deref())).map_err(to_py)?;
+        obs_array(py, &self.inner.obs)
+    }
+
+    /// Env `index` now, from the fixed camera: a height × width × 3 uint8 image.
+    #[pyo3(signature = (index, width = 480, height = 600))]
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        index: usize,
+        width: usize,
+        height: usize,
+    ) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        let env = self.inner.envs().get(index).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "index {index} is past the {} envs",
+                self.inner.num_envs()
+            ))
+        })?;
+        image(py, env, width, height)
+    }
+
+    /// Step every env with `actions` (N × ACT_DIM float32), the GIL released.
+    /// Returns (obs, rewards, terminated, truncated, ended, final_obs,
+    /// final_infos): `ended` the indices of the envs whose episode ended this
+    /// step (already reset: same-step autoreset), with their last
+    /// observations and outcomes in that order.
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f32>,
+    ) -> PyResult<VecStepOut<'py>> {
+        let n = self.inner.num_envs();
+        if actions.shape() != [n, ACT_DIM] {
+            return Err(PyValueError::new_err(format!(
+                "actions must have shape ({n}, {ACT_DIM}), got {:?}",
+                actions.shape()
+            )));
+        }
+        let a = actions.as_slice()?;
+        let inner = &mut self.inner;
+        py.detach(|| inner.step(a)).map_err(to_py)?;
+        let v = &self.inner;
+        let ended: Vec<usize> = (0..n)
+            .filter(|&i| v.terminated[i] || v.truncated[i])
+            .collect();
+        let mut final_obs = Vec::with_capacity(ended.len() * OBS_DIM);
+        let mut final_infos = Vec::with_capacity(ended.len());
+        for &i in &ended {
+            final_obs.extend_from_slice(&v.final_obs[i * OBS_DIM..(i + 1) * OBS_DIM]);
+            let o = v.final_outcome[i]
+                .as_ref()
+                .expect("an ended episode has an outcome");
+            final_infos.push(outcome_dict(py, o)?);
+        }
+        Ok((
+            obs_array(py, &v.obs)?,
+            PyArray1::from_slice(py, &v.rewards),
+            PyArray1::from_slice(py, &v.terminated),
+            PyArray1::from_slice(py, &v.truncated),
+            ended,
+            obs_array(py, &final_obs)?,
+            final_infos,
+        ))
+    }
+}
+
+fn image<'py>(
+    py: Python<'py>,
+    env: &CatEnv,
+    width: usize,
+    height: usize,
+) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    if !(1..=4096).contains(&width) || !(1..=4096).contains(&height) {
+        return Err(PyValueError::new_err(format!(
+            "width and height must be in 1..=4096, got {width} × {height}"
+        )));
+    }
+    let rgb = py.detach(|| env.render(width, height));
+    PyArray1::from_vec(py, rgb).reshape([height, width, 3])
+}
+
+fn obs_array<'py>(py: Python<'py>, flat: &[f32]) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    PyArray1::from_slice(py, flat).reshape([flat.len() / OBS_DIM, OBS_DIM])
+}
+
+#[pymodule]
+fn _catrobot(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Env>()?;
+    m.add_class::<VecEnv>()?;
+    m.add("OBS_NAMES", OBS_NAMES.to_vec())?;
+    m.add("ACT_NAMES", ACT_NAMES.to_vec())?;
+    m.add("OBS_DIM", OBS_DIM)?;
+    m.add("ACT_DIM", ACT_DIM)?;
+    Ok(())
+}
