@@ -13,8 +13,8 @@
 use cat_env::vec_env::derive_seed;
 use cat_env::{CatEnv, EnvConfig, Randomization};
 use cat_policies::export::commands_table;
+use cat_policies::optimize::{optimize_table, OptimizeConfig};
 use cat_policies::paper::PaperSchedule;
-use cat_policies::search::{optimize_table, OptimizeConfig};
 use cat_policies::LearnedPolicy;
 use rayon::prelude::*;
 use std::path::Path;
@@ -72,6 +72,7 @@ fn main() -> anyhow::Result<()> {
                     seed: seed ^ k as u64,
                     max_step_s: cfg.max_step_s,
                     release: info.release,
+                    land: false,
                 };
                 let found = optimize_table(&info.model, start, &o)?;
                 let better = match &best {

@@ -6,7 +6,8 @@
 //! * [`learned`]: learned policies: the checkpoint format, host inference.
 //! * [`theory`]: the paper's closed-form Section II model.
 //! * [`sweep`]: the paper's Section III studies on the exact model.
-//! * [`search`]: `tune-paper` and `optimize` (sep-CMA-ES).
+//! * [`search`]: sep-CMA-ES, the search cost, and `tune-paper`.
+//! * [`optimize`]: `optimize`, the cheapest successful open-loop table (restarts, then polish).
 //! * [`export`]: the firmware export to C (tables, actors, int8).
 //! * [`report`]: one release's figures as JSON and a table.
 //! * [`plot`]: PNG plots.
@@ -19,6 +20,7 @@ pub mod animate;
 pub mod evaluate;
 pub mod export;
 pub mod learned;
+pub mod optimize;
 pub mod paper;
 pub mod plot;
 pub mod report;

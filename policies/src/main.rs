@@ -10,8 +10,11 @@ use cat_policies::evaluate::{
     EPISODES_CSV_HEADER, LANDING_CSV_COLUMNS,
 };
 use cat_policies::learned::CheckpointMeta;
+use cat_policies::optimize::{
+    land_in_rapier, optimize_from_nothing, optimize_table, OptimizeConfig,
+};
 use cat_policies::report::EvalReport;
-use cat_policies::search::{optimize_table, tune_paper, Found, OptimizeConfig, TuneConfig};
+use cat_policies::search::{tune_paper, Found, TuneConfig};
 use cat_policies::{run_episode, LearnedPolicy, PaperSchedule, Policy, RunOptions};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -215,12 +218,28 @@ enum Command {
     /// CMA-ES on the open-loop table itself (a row per 20 ms), from the best tune-paper schedule.
     #[command(allow_negative_numbers = true)]
     Optimize {
-        /// Total release evaluations.
-        #[arg(long, default_value_t = 60_000)]
+        /// Total release evaluations (about 0.1 ms each; the default takes about 140 s on 2 cores).
+        #[arg(long, default_value_t = 800_000)]
         evals: usize,
-        /// Start from this table instead of running tune-paper first.
+        /// Polish this table only, instead of searching from nothing (restarts on smooth tables, then the polish).
         #[arg(long)]
         start: Option<PathBuf>,
+        /// Roll of the release away from upside down, degrees (the robust preset's attitudes: ±45).
+        #[arg(long, default_value_t = 0.0)]
+        roll: f64,
+        /// Pitch of the release, degrees (robust: ±20).
+        #[arg(long, default_value_t = 0.0)]
+        pitch: f64,
+        /// Write the convergence (evaluations, best cost in J) as CSV here.
+        #[arg(long)]
+        convergence: Option<PathBuf>,
+        /// Also stop every servo by touch-down, then land the table in rapier3d for 1 s
+        /// (servos holding, default stall torque) and report whether it ends on its feet.
+        #[arg(long)]
+        land: bool,
+        /// With --land: the servos' stall torque in the rapier check, N m (1: a 52 g standard servo).
+        #[arg(long, default_value_t = LandingConfig::default().stall_torque_nm, requires = "land")]
+        land_stall_torque: f64,
         /// Row period of the table, s.
         #[arg(long, default_value_t = 0.02)]
         period: f64,
@@ -275,8 +294,6 @@ struct SearchArgs {
     json: bool,
 }
 
-/// A policy from its command-line spec, and the checkpoint's metadata when
-/// it is a learned one. What flying it will assume is said on stderr.
 /// The env config for flying a policy on `preset`: a learned policy (`meta`)
 /// flies the robot and control rate it was trained on.
 fn episode_config(
@@ -308,6 +325,8 @@ fn episode_config(
     cfg
 }
 
+/// A policy from its command-line spec, and the checkpoint's metadata when
+/// it is a learned one. What flying it will assume is said on stderr.
 fn parse_policy(
     spec: &PolicySpec,
     int8: bool,
@@ -424,12 +443,16 @@ fn print_found<S>(
     tilt: f64,
     json: bool,
     parameters: Option<serde_json::Value>,
+    landing: Option<&cat_env::LandingReport>,
 ) -> Result<()> {
     let report = EvalReport::from(&best.summary);
     if json {
         let mut v = serde_json::to_value(report)?;
         if let Some(p) = parameters {
             v["parameters"] = p;
+        }
+        if let Some(l) = landing {
+            v["landing"] = serde_json::to_value(l)?;
         }
         v["feasible"] = best.feasible.into();
         v["tilt_bound_deg"] = tilt.into();
@@ -441,6 +464,19 @@ fn print_found<S>(
             "meets the {tilt} deg bound: {} ({} evaluations)",
             best.feasible, best.evaluations
         );
+        if let Some(l) = landing {
+            println!(
+                "landed in rapier3d for {:.1} s: {}, rest tilts {:.1}°/{:.1}°",
+                l.duration_s,
+                if l.on_feet {
+                    "on its feet"
+                } else {
+                    "not on its feet"
+                },
+                l.rest_tilt_front_deg,
+                l.rest_tilt_back_deg
+            );
+        }
     }
     Ok(())
 }
@@ -844,11 +880,17 @@ fn run(cli: Cli) -> Result<()> {
                 tilt,
                 json,
                 Some(serde_json::to_value(best.schedule)?),
+                None,
             )?;
         }
         Command::Optimize {
             evals,
             start,
+            roll,
+            pitch,
+            convergence,
+            land,
+            land_stall_torque,
             period,
             search:
                 SearchArgs {
@@ -868,34 +910,52 @@ fn run(cli: Cli) -> Result<()> {
             bounded("tilt", tilt, 0.0, 180.0)?;
             bounded("height", height, 0.1, 100.0)?;
             let model = common.model()?;
-            let start = match start {
-                Some(p) => ServoTable::load(&p)?,
-                None => {
-                    eprintln!("no --start table: running tune-paper first");
-                    let cfg = TuneConfig {
-                        tilt_deg: tilt,
-                        seed,
-                        max_step_s: common.max_step,
-                        release: drop_release(height),
-                        ..TuneConfig::default()
-                    };
-                    tune_paper(&model, &cfg)?.table
-                }
-            };
+            bounded("roll", roll, -180.0, 180.0)?;
+            bounded("land-stall-torque", land_stall_torque, 0.01, 100.0)?;
+            bounded("pitch", pitch, -90.0, 90.0)?;
+            let mut release = drop_release(height);
+            if roll != 0.0 || pitch != 0.0 {
+                // As the robust preset draws them: roll about world x, then pitch about y.
+                use cat_env::nalgebra::{UnitQuaternion, Vector3};
+                let (r, p) = (std::f64::consts::PI + roll.to_radians(), pitch.to_radians());
+                release.attitude = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), p)
+                    * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), r);
+            }
             let cfg = OptimizeConfig {
                 tilt_deg: tilt,
                 evals,
                 period_s: period,
                 seed,
                 max_step_s: common.max_step,
-                release: drop_release(height),
+                release,
+                land,
             };
-            let best = optimize_table(&model, &start, &cfg)?;
+            let best = match start {
+                Some(p) => optimize_table(&model, &ServoTable::load(&p)?, &cfg)?,
+                None => optimize_from_nothing(&model, &cfg)?,
+            };
+            if let Some(p) = &convergence {
+                let mut csv = String::from("evaluations,best_cost_j\n");
+                for (n, c) in &best.convergence {
+                    csv.push_str(&format!("{n},{c}\n"));
+                }
+                cat_env::io::write_atomic(p, csv.as_bytes())?;
+                eprintln!("wrote {}", p.display());
+            }
             if let Some(p) = &out {
                 best.table.save(p)?;
                 eprintln!("wrote {}", p.display());
             }
-            print_found(&best, tilt, json, None)?;
+            let landed = match land {
+                true => Some(land_in_rapier(
+                    &model,
+                    &best.table,
+                    &cfg,
+                    Some(land_stall_torque),
+                )?),
+                false => None,
+            };
+            print_found(&best, tilt, json, None, landed.as_ref())?;
         }
     }
     Ok(())

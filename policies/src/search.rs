@@ -1,5 +1,6 @@
-//! Searching for cheap successful schedules: `tune-paper` (the paper's family)
-//! and `optimize` (the open-loop table itself), both by sep-CMA-ES.
+//! Searching for cheap successful schedules by sep-CMA-ES: the cost, the
+//! optimiser, and `tune-paper` (the paper's family). `optimize` (the
+//! open-loop table itself) is [`crate::optimize`].
 //!
 //! sep-CMA-ES (Ros & Hansen 2008) is CMA-ES with a diagonal covariance: linear
 //! cost per sample, so it scales to the 160 numbers of a 20 ms table. It is a
@@ -70,9 +71,16 @@ pub struct SepCmaEs {
 }
 
 impl SepCmaEs {
+    /// The default population, 4 + ⌊3 ln n⌋.
     pub fn new(mean: Vec<f64>, sigma: f64, seed: u64) -> Self {
+        let lambda = 4 + (3.0 * (mean.len() as f64).ln()).floor() as usize;
+        Self::with_population(mean, sigma, seed, lambda)
+    }
+
+    /// A population of `lambda` (IPOP's restarts double it).
+    pub fn with_population(mean: Vec<f64>, sigma: f64, seed: u64, lambda: usize) -> Self {
         let n = mean.len() as f64;
-        let lambda = 4 + (3.0 * n.ln()).floor() as usize;
+        let lambda = lambda.max(4);
         let mu = lambda / 2;
         let raw: Vec<f64> = (0..mu)
             .map(|i| (mu as f64 + 0.5).ln() - ((i + 1) as f64).ln())
@@ -211,6 +219,9 @@ pub struct Found<S> {
     /// Whether it meets the success bound (false: the least-violating one found).
     pub feasible: bool,
     pub evaluations: usize,
+    /// The best cost (E plus the penalty, J) against the evaluations so far,
+    /// a point a generation: the search's convergence.
+    pub convergence: Vec<(usize, f64)>,
 }
 
 /// The paper family's parameters from a point of the unit box.
@@ -238,7 +249,7 @@ pub fn paper_family(model: &RobotModel, x: &[f64]) -> PaperSchedule {
 }
 
 /// `table` flown from `release` to touch-down.
-fn drop_summary(
+pub(crate) fn drop_summary(
     model: &RobotModel,
     table: &ServoTable,
     max_step_s: f64,
@@ -251,7 +262,7 @@ fn drop_summary(
 
 /// Run a CMA-ES from `x0` with `sigma0` for `evals` evaluations; returns the
 /// best (cost, x) seen and the count of evaluations.
-fn minimise<F>(
+pub(crate) fn minimise<F>(
     x0: Vec<f64>,
     sigma0: f64,
     evals: usize,
@@ -297,6 +308,7 @@ pub fn tune_paper(model: &RobotModel, cfg: &TuneConfig) -> anyhow::Result<Found<
     };
     let mut best: Option<(f64, Vec<f64>)> = None;
     let mut total = 0;
+    let mut convergence: Vec<(usize, f64)> = Vec::new();
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
     for r in 0..cfg.restarts.max(1) {
         // First restart from the paper's own schedule, the rest from random points.
@@ -313,7 +325,10 @@ pub fn tune_paper(model: &RobotModel, cfg: &TuneConfig) -> anyhow::Result<Found<
             cfg.evals_per_restart,
             cfg.seed.wrapping_add(r as u64),
             eval,
-            |_, _| {},
+            |n, c| {
+                let so_far = convergence.last().map_or(f64::INFINITY, |p| p.1);
+                convergence.push((total + n, c.min(so_far)));
+            },
         );
         total += used;
         if best.as_ref().is_none_or(|b| c < b.0) {
@@ -330,6 +345,7 @@ pub fn tune_paper(model: &RobotModel, cfg: &TuneConfig) -> anyhow::Result<Found<
         table,
         summary,
         evaluations: total,
+        convergence,
     })
 }
 
@@ -347,95 +363,6 @@ fn paper_point_in_box(model: &RobotModel) -> Vec<f64> {
     ]
 }
 
-/// Settings of `optimize`.
-#[derive(Debug, Clone, Copy)]
-pub struct OptimizeConfig {
-    pub tilt_deg: f64,
-    pub evals: usize,
-    /// Row period, s.
-    pub period_s: f64,
-    pub seed: u64,
-    pub max_step_s: f64,
-    /// The release to search for (the model's 2 m drop by default).
-    pub release: Release,
-}
-
-/// Average of a table's commands over [t0, t1).
-fn mean_command(table: &ServoTable, t0: f64, t1: f64) -> [f64; 5] {
-    let mut acc = [0.0; 5];
-    let mut cuts = vec![t0];
-    cuts.extend(table.times_s.iter().copied().filter(|&t| t > t0 && t < t1));
-    cuts.push(t1);
-    for w in cuts.windows(2) {
-        let c = table.command_at(w[0]);
-        for j in 0..5 {
-            acc[j] += c[j] * (w[1] - w[0]);
-        }
-    }
-    acc.map(|a| a / (t1 - t0))
-}
-
-/// A table with a row every `period_s` from 0 to `horizon_s`, from flat numbers.
-pub fn periodic_table(x: &[f64], period_s: f64, limits: &[f64; 5]) -> ServoTable {
-    let rows = x.len() / 5;
-    let times = (0..rows).map(|k| k as f64 * period_s).collect();
-    let rates = (0..rows)
-        .map(|k| std::array::from_fn(|j| x[5 * k + j].clamp(-limits[j], limits[j])))
-        .collect();
-    ServoTable::new(times, rates).expect("periodic times increase")
-}
-
-/// CMA-ES on the table itself, minimising E subject to success, started from `start`.
-pub fn optimize_table(
-    model: &RobotModel,
-    start: &ServoTable,
-    cfg: &OptimizeConfig,
-) -> anyhow::Result<Found<()>> {
-    anyhow::ensure!(cfg.period_s > 0.0, "--period must be > 0");
-    let t_land = drop_summary(model, start, cfg.max_step_s, &cfg.release).t_end_s;
-    // Rows up to touch-down, and one more so a later landing still has commands.
-    let rows = ((t_land / cfg.period_s).ceil() as usize + 1).max(2);
-    let limits = model.servos.rate_limit_rad_s;
-    let x0: Vec<f64> = (0..rows)
-        .flat_map(|k| {
-            let t0 = k as f64 * cfg.period_s;
-            mean_command(start, t0, t0 + cfg.period_s)
-        })
-        .collect();
-    let eval = |x: &[f64]| {
-        cost(
-            &drop_summary(
-                model,
-                &periodic_table(x, cfg.period_s, &limits),
-                cfg.max_step_s,
-                &cfg.release,
-            ),
-            cfg.tilt_deg,
-        )
-    };
-    let bar = indicatif::ProgressBar::new(cfg.evals as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{bar:40} {pos}/{len} evals  {per_sec}  best cost {msg} J",
-        )
-        .expect("valid template"),
-    );
-    let (_, x, used) = minimise(x0, 0.5, cfg.evals, cfg.seed, eval, |n, c| {
-        bar.set_position(n as u64);
-        bar.set_message(format!("{c:.4}"));
-    });
-    bar.finish_and_clear();
-    let table = periodic_table(&x, cfg.period_s, &limits);
-    let summary = drop_summary(model, &table, cfg.max_step_s, &cfg.release);
-    Ok(Found {
-        schedule: (),
-        feasible: violation_deg(&summary, cfg.tilt_deg) == 0.0,
-        table,
-        summary,
-        evaluations: used,
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -450,11 +377,5 @@ mod tests {
         };
         let (c, x, _) = minimise(vec![2.0; 10], 1.0, 20_000, 1, f, |_, _| {});
         assert!(c < 1e-10, "{c} at {x:?}");
-    }
-
-    #[test]
-    fn mean_command_averages_over_the_window() {
-        let t = ServoTable::new(vec![0.0, 0.01], vec![[1.0; 5], [3.0; 5]]).unwrap();
-        assert!((mean_command(&t, 0.0, 0.02)[0] - 2.0).abs() < 1e-12);
     }
 }

@@ -62,6 +62,7 @@ fn numeric_flags_never_panic_or_hang() {
     .unwrap();
     let table = table.to_string_lossy().into_owned();
     let out = dir.path().join("out").to_string_lossy().into_owned();
+    let gif = dir.path().join("out.gif").to_string_lossy().into_owned();
     // (subcommand and the arguments that keep a valid run short, its numeric flags)
     let commands: Vec<(Vec<&str>, Vec<&str>)> = vec![
         (
@@ -95,7 +96,36 @@ fn numeric_flags_never_panic_or_hang() {
             vec![
                 "optimize", "--evals", "20", "--start", &table, "--out", &out,
             ],
-            vec!["evals", "period", "tilt", "height", "seed"],
+            vec!["evals", "period", "tilt", "height", "seed", "roll", "pitch"],
+        ),
+        (
+            vec![
+                "optimize", "--evals", "20", "--start", &table, "--land", "--out", &out,
+            ],
+            vec!["land-stall-torque"],
+        ),
+        (
+            vec!["optimize", "--evals", "300", "--out", &out],
+            vec!["evals", "tilt"],
+        ),
+        (
+            vec![
+                "animate",
+                "--size",
+                "16",
+                "20",
+                "--landing-time",
+                "0.05",
+                "--out",
+                &gif,
+            ],
+            vec![
+                "fps",
+                "seed",
+                "landing-time",
+                "landing-stall-torque",
+                "max-step",
+            ],
         ),
     ];
     let mut cases = 0;

@@ -10,7 +10,9 @@ use cat_policies::{LearnedPolicy, PaperSchedule, Policy};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// The committed baselines (`policies tune-paper --tilt 5`, `policies optimize --tilt 1`).
+/// The committed baselines (`policies tune-paper --tilt 5`, `policies optimize --tilt 1`;
+/// `results/README.md` gives their commands). The optimize table is the best
+/// table the project finds for the exact drop, from nothing.
 fn baseline_path(file: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("..")
@@ -73,7 +75,7 @@ pub fn write_report(
     ];
     for (name, file) in [
         ("tune-paper best, tilts ≤ 5°", "tune_paper_5deg.csv"),
-        ("optimize table, tilts ≤ 1°", "optimize_1deg.csv"),
+        ("best table (`optimize`), tilts ≤ 1°", "optimize_1deg.csv"),
     ] {
         if let Ok(t) = ServoTable::load(&baseline_path(file)) {
             entries.push(Entry {
@@ -156,11 +158,14 @@ pub fn write_report(
             l.energy.total_j()
         );
     }
-    if let Some(k) = entries.iter().position(|e| e.name.starts_with("optimize")) {
+    if let Some(k) = entries
+        .iter()
+        .position(|e| e.name.starts_with("best table"))
+    {
         let e_o = exact[k].summary.energy.total_j();
         let _ = writeln!(
             s,
-            "- E within 10 % of the optimized table ({e_o:.3} J): **{}** ({:+.1} %).",
+            "- E within 10 % of the best table (`optimize --tilt 1`, {e_o:.3} J): **{}** ({:+.1} %).",
             verdict(l.energy.total_j() <= 1.1 * e_o),
             100.0 * (l.energy.total_j() / e_o - 1.0)
         );
