@@ -162,14 +162,8 @@ fn table_header_compiles_replays_exactly_and_flies_like_the_policy() {
     assert!((s.tilt_back_deg - summary.tilt_back_deg).abs() < 0.05);
 }
 
-/// The least range each compared action element must span, against the
-/// comparison's 1e-5: the 4-update policy's spans are 0.20 to 0.46.
-const SPAN: f32 = 0.15;
-
-#[test]
-fn c_actor_matches_candle_on_recorded_observations() {
-    let (p, trainer) = policy();
-    // Record a few hundred observations along episodes of the robust preset.
+/// A few hundred observations along episodes of the robust preset, flown by `p`.
+fn recorded_observations(p: &LearnedPolicy) -> Vec<[f32; OBS_DIM]> {
     let cfg = EnvConfig::for_preset(Preset::Robust, p.meta.model, ActionMode::ServoRates);
     let mut obs = Vec::new();
     for seed in 0..12 {
@@ -185,6 +179,17 @@ fn c_actor_matches_candle_on_recorded_observations() {
             }
         }
     }
+    obs
+}
+
+/// The least range each compared action element must span, against the
+/// comparison's 1e-5: the 4-update policy's spans are 0.20 to 0.46.
+const SPAN: f32 = 0.15;
+
+#[test]
+fn c_actor_matches_candle_on_recorded_observations() {
+    let (p, trainer) = policy();
+    let obs = recorded_observations(&p);
     assert!(obs.len() > 300, "{}", obs.len());
     // candle's actor on the normalised observations, clipped as the firmware clips.
     let z: Vec<f32> = obs.iter().flat_map(|o| p.normalize(o)).collect();
@@ -271,5 +276,160 @@ fn c_actor_matches_candle_on_recorded_observations() {
         let obj = dir.path().join(format!("{name}_m4.o"));
         compile("arm-none-eabi-gcc", &M4, &lib, &obj);
         println!("{name}: {} bytes of Cortex-M4 flash (text + rodata), worst |C - reference| = {worst:e}", flash_bytes(&obj));
+    }
+}
+
+/// The Cortex-M4F build of the QEMU programs (`tests/qemu/`).
+const M4F: [&str; 9] = [
+    "-mcpu=cortex-m4",
+    "-mthumb",
+    "-mfloat-abi=hard",
+    "-mfpu=fpv4-sp-d16",
+    "-O2",
+    "-std=c99",
+    "-Wall",
+    "-Wextra",
+    "-Werror",
+];
+
+/// Build `tests/qemu/main.c` with the actor header `net` and the observation
+/// header `obs` (in `dir`) for QEMU's netduinoplus2, with extra `defines`.
+fn qemu_program(dir: &Path, net: &str, defines: &[String], elf: &Path) {
+    let q = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/qemu");
+    let o = Command::new("arm-none-eabi-gcc")
+        .args(M4F)
+        .arg(format!("-DNET_HEADER=\"{net}\""))
+        .arg("-DOBS_HEADER=\"obs.h\"")
+        .args(defines)
+        .arg("-I")
+        .arg(dir)
+        .arg(q.join("main.c"))
+        .arg(q.join("startup.c"))
+        .arg("-T")
+        .arg(q.join("netduinoplus2.ld"))
+        .args(["-nostartfiles", "--specs=rdimon.specs", "-lm", "-o"])
+        .arg(elf)
+        .output()
+        .expect("arm-none-eabi-gcc must be installed (.ci/run installs it)");
+    assert!(
+        o.status.success() && o.stderr.is_empty(),
+        "arm-none-eabi-gcc: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// Run `elf` on QEMU's netduinoplus2 (an STM32F405), its output through
+/// semihosting; with `count`, one instruction a translation block and each
+/// block logged, and the count of executed instructions returned too.
+fn qemu_run(elf: &Path, count: bool) -> (String, usize) {
+    let log = elf.with_extension("log");
+    let mut cmd = Command::new("qemu-system-arm");
+    cmd.args(["-M", "netduinoplus2", "-nographic", "-monitor", "none"])
+        .args(["-semihosting-config", "enable=on,target=native"])
+        .arg("-kernel")
+        .arg(elf);
+    if count {
+        cmd.args(["-singlestep", "-d", "exec,nochain", "-D"])
+            .arg(&log);
+    }
+    let o = cmd
+        .output()
+        .expect("qemu-system-arm must be installed (.ci/run installs it)");
+    assert!(
+        o.status.success(),
+        "qemu-system-arm: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let executed = match count {
+        true => std::fs::read_to_string(&log)
+            .unwrap()
+            .lines()
+            .filter(|l| l.starts_with("Trace"))
+            .count(),
+        false => 0,
+    };
+    (String::from_utf8_lossy(&o.stdout).into_owned(), executed)
+}
+
+#[test]
+fn c_actors_run_on_the_robots_processor_in_qemu() {
+    let (p, trainer) = policy();
+    let obs = recorded_observations(&p);
+    let dir = tempfile::tempdir().unwrap();
+    let mut header = format!(
+        "#define CAT_OBS_COUNT {}\nstatic const float cat_obs[CAT_OBS_COUNT][{OBS_DIM}] = {{\n",
+        obs.len()
+    );
+    for o in &obs {
+        header += &format!("{{{}}},\n", o.map(|x| format!("{x:e}f")).join(", "));
+    }
+    std::fs::write(dir.path().join("obs.h"), header + "};\n").unwrap();
+    let z: Vec<f32> = obs.iter().flat_map(|o| p.normalize(o)).collect();
+    let zt = Tensor::from_vec(z, (obs.len(), OBS_DIM), &Device::Cpu).unwrap();
+    let candle: Vec<Vec<f32>> = trainer.net.actor_mean(&zt).unwrap().to_vec2().unwrap();
+    let q8 = int8_policy(&p);
+    for int8 in [false, true] {
+        let name = if int8 { "net_q8.h" } else { "net_f32.h" };
+        std::fs::write(dir.path().join(name), network_c(&p, int8, hashes(&p))).unwrap();
+        let elf = dir.path().join(format!("{name}.elf"));
+        qemu_program(dir.path(), name, &[], &elf);
+        let (out, _) = qemu_run(&elf, false);
+        let rows: Vec<Vec<f32>> = out
+            .lines()
+            .map(|l| l.split_whitespace().map(|x| x.parse().unwrap()).collect())
+            .collect();
+        assert_eq!(rows.len(), obs.len(), "{out}");
+        let worst = rows
+            .iter()
+            .zip(&obs)
+            .zip(&candle)
+            .flat_map(|((c, o), cand)| {
+                let r: [f32; ACT_DIM] = match int8 {
+                    true => q8.action_mean(o),
+                    false => std::array::from_fn(|j| cand[j]),
+                };
+                c.iter()
+                    .zip(r)
+                    .map(|(a, b)| (a - b.clamp(-1.0, 1.0)).abs())
+                    .collect::<Vec<_>>()
+            })
+            .fold(0f32, f32::max);
+        assert!(worst < 1e-5, "{name} on the STM32F405 differs by {worst}");
+        // Instructions of one policy_act (with its loop's few): programs
+        // that call it 1, 2 and 11 times, on the same observation.
+        let counts: Vec<usize> = [1, 2, 11]
+            .into_iter()
+            .map(|calls| {
+                let e = dir.path().join(format!("{name}.{calls}.elf"));
+                qemu_program(dir.path(), name, &[format!("-DCALLS={calls}")], &e);
+                qemu_run(&e, true).1
+            })
+            .collect();
+        let per_call = (counts[2] - counts[0]) / 10;
+        let second = counts[1] - counts[0];
+        assert!(second.abs_diff(per_call) * 100 < per_call, "{counts:?}");
+        let size = Command::new("arm-none-eabi-size")
+            .arg(&elf)
+            .output()
+            .unwrap();
+        let line = String::from_utf8_lossy(&size.stdout)
+            .lines()
+            .nth(1)
+            .unwrap()
+            .to_string();
+        let v: Vec<usize> = line
+            .split_whitespace()
+            .take(3)
+            .map(|x| x.parse().unwrap())
+            .collect();
+        println!(
+            "{name} on the STM32F405 (QEMU netduinoplus2): worst |a - Rust| = {worst:e}; \
+             {per_call} instructions a policy_act ({:.2} ms at 168 MHz and 1 instruction a cycle, \
+             of the 20 ms control period); program flash {} B, static RAM {} B (text + data, data + bss; \
+             with the recorded observations and newlib's printf)",
+            per_call as f64 / 168e3,
+            v[0] + v[1],
+            v[1] + v[2]
+        );
     }
 }
