@@ -398,3 +398,40 @@ fn a_recorded_landing_has_a_sample_per_rapier_step_and_starts_from_the_flight() 
     cat_policies::plot::landing(&path, l.trace()).unwrap();
     assert!(std::fs::metadata(&path).unwrap().len() > 10_000);
 }
+
+#[test]
+fn the_outcome_of_a_handful_of_drops_does_not_hang_on_the_contact_model() {
+    // Belly down from 0.3 m and 2 m, and upside down from 2 m, legs out and
+    // waist straight, 2 N m servos holding: on its feet, on its feet, not,
+    // whatever rapier's substeps (16, 32, 64) and the friction (0.6 to 1.0).
+    let drops = [
+        (0.0, 0.3, true),
+        (0.0, 2.0, true),
+        (std::f64::consts::PI, 2.0, false),
+    ];
+    for (substeps, friction) in [(16, 0.8), (32, 0.8), (64, 0.8), (16, 0.6), (16, 1.0)] {
+        for (roll, height, feet) in drops {
+            let mut release = Release::paper();
+            release.attitude = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), roll);
+            release.shape_rad = [0.0; 5];
+            release.com_height_m = height;
+            let mut f =
+                Flight::new(&RobotModel::paper(), &release, FlightConfig::default()).unwrap();
+            while f.touchdown().is_none() {
+                f.advance(0.01);
+            }
+            let cfg = LandingConfig {
+                duration_s: 1.0,
+                substeps,
+                friction,
+                stall_torque_nm: 2.0,
+                ..LandingConfig::default()
+            };
+            let r = Landing::start(&f, cfg).unwrap().finish().unwrap();
+            assert_eq!(
+                r.on_feet, feet,
+                "{height} m, roll {roll}, {substeps} substeps, friction {friction}: {r:?}"
+            );
+        }
+    }
+}

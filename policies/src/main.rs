@@ -119,6 +119,9 @@ enum Command {
         /// N m (the legs get it through their gear). 1: a 52 g standard servo.
         #[arg(long, default_value_t = LandingConfig::default().stall_torque_nm)]
         landing_stall_torque: f64,
+        /// With --landing rapier: the ground's (and the robot's) friction coefficient.
+        #[arg(long, default_value_t = LandingConfig::default().friction)]
+        landing_friction: f64,
         /// With --landing rapier: plot tilts, joint slips, ground force and kinetic energy after touch-down to this PNG.
         #[arg(long)]
         landing_plot: Option<PathBuf>,
@@ -558,6 +561,7 @@ fn run(cli: Cli) -> Result<()> {
             landing_time,
             landing_substeps,
             landing_stall_torque,
+            landing_friction,
             landing_plot,
             common,
         } => {
@@ -568,6 +572,7 @@ fn run(cli: Cli) -> Result<()> {
             bounded("landing-time", landing_time, 0.0, 10.0)?;
             bounded("landing-substeps", landing_substeps as f64, 1.0, 256.0)?;
             bounded("landing-stall-torque", landing_stall_torque, 0.01, 100.0)?;
+            bounded("landing-friction", landing_friction, 0.0, 10.0)?;
             anyhow::ensure!(
                 landing_plot.is_none() || episodes == 1,
                 "--landing-plot draws one release's landing: drop --episodes"
@@ -590,6 +595,7 @@ fn run(cli: Cli) -> Result<()> {
                     substeps: landing_substeps,
                     servos: landing_servos,
                     stall_torque_nm: landing_stall_torque,
+                    friction: landing_friction,
                     record_trace: landing_plot.is_some() && episodes == 1,
                     ..LandingConfig::default()
                 });

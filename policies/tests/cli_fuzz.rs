@@ -78,7 +78,7 @@ fn numeric_flags_never_panic_or_hang() {
         ),
         (
             vec!["eval", "--landing", "rapier", "--landing-time", "0.05"],
-            vec!["landing-time", "landing-substeps"],
+            vec!["landing-time", "landing-substeps", "landing-friction"],
         ),
         (
             vec![
