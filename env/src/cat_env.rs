@@ -100,6 +100,18 @@ pub struct TracePoint {
     pub poses: BodyPoses,
 }
 
+impl TracePoint {
+    /// `flight` now, with the commands `servo_rates` in force from here.
+    pub fn of(flight: &Flight, servo_rates: [f64; 5]) -> Self {
+        TracePoint {
+            t_s: flight.time_s(),
+            joints_rad: flight.joint_angles(),
+            servo_rates,
+            poses: flight.body_poses(),
+        }
+    }
+}
+
 /// Why the environment refused something.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum EnvError {
@@ -338,12 +350,7 @@ impl CatEnv {
         let t_max = self.cfg.max_time_s;
         let record = |f: &Flight, trace: &mut Option<&mut Vec<TracePoint>>| {
             if let Some(tr) = trace.as_deref_mut() {
-                tr.push(TracePoint {
-                    t_s: f.time_s(),
-                    joints_rad: f.joint_angles(),
-                    servo_rates: table.command_at(f.time_s()),
-                    poses: f.body_poses(),
-                });
+                tr.push(TracePoint::of(f, table.command_at(f.time_s())));
             }
         };
         match trace.is_some() {

@@ -148,24 +148,14 @@ pub fn run_episode(
                     Actions::Mean => policy.servo_rates(t, &obs, &start.model),
                 };
                 if opts.trace && env.landing().is_none() {
-                    trace.push(TracePoint {
-                        t_s: t,
-                        joints_rad: env.flight().joint_angles(),
-                        servo_rates: rates,
-                        poses: env.flight().body_poses(),
-                    });
+                    trace.push(TracePoint::of(env.flight(), rates));
                 }
                 let action: [f32; ACT_DIM] = std::array::from_fn(|j| rates[j] as f32);
                 let s = env.step(&action)?;
                 obs = s.obs;
                 if let Some(outcome) = s.info.outcome {
                     if opts.trace {
-                        trace.push(TracePoint {
-                            t_s: env.flight().time_s(),
-                            joints_rad: env.flight().joint_angles(),
-                            servo_rates: [0.0; 5],
-                            poses: env.flight().body_poses(),
-                        });
+                        trace.push(TracePoint::of(env.flight(), [0.0; 5]));
                     }
                     break outcome;
                 }

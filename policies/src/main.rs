@@ -262,6 +262,38 @@ enum AfterTouchDown {
     Rapier,
 }
 
+/// The landing flags of `eval` and `animate`.
+struct LandingFlags {
+    after: AfterTouchDown,
+    servos: LandingServos,
+    time_s: f64,
+    substeps: u32,
+    stall_torque_nm: f64,
+    friction: f64,
+}
+
+impl LandingFlags {
+    /// The rapier landing they ask for (None: the flight ends at touch-down),
+    /// every flag checked against its bound whether it is used or not.
+    fn config(&self, record_trace: bool) -> Result<Option<LandingConfig>> {
+        bounded("landing-time", self.time_s, 0.0, 10.0)?;
+        bounded("landing-substeps", self.substeps as f64, 1.0, 256.0)?;
+        bounded("landing-stall-torque", self.stall_torque_nm, 0.01, 100.0)?;
+        bounded("landing-friction", self.friction, 0.0, 10.0)?;
+        Ok(
+            (self.after == AfterTouchDown::Rapier).then(|| LandingConfig {
+                duration_s: self.time_s,
+                substeps: self.substeps,
+                servos: self.servos,
+                stall_torque_nm: self.stall_torque_nm,
+                friction: self.friction,
+                record_trace,
+                ..LandingConfig::default()
+            }),
+        )
+    }
+}
+
 /// The firmware export's formats.
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum ExportFormat {
@@ -569,10 +601,15 @@ fn run(cli: Cli) -> Result<()> {
                 (1..=MAX_EPISODES).contains(&episodes),
                 "--episodes = {episodes} must be in [1, {MAX_EPISODES}]"
             );
-            bounded("landing-time", landing_time, 0.0, 10.0)?;
-            bounded("landing-substeps", landing_substeps as f64, 1.0, 256.0)?;
-            bounded("landing-stall-torque", landing_stall_torque, 0.01, 100.0)?;
-            bounded("landing-friction", landing_friction, 0.0, 10.0)?;
+            let landing = LandingFlags {
+                after: landing,
+                servos: landing_servos,
+                time_s: landing_time,
+                substeps: landing_substeps,
+                stall_torque_nm: landing_stall_torque,
+                friction: landing_friction,
+            }
+            .config(landing_plot.is_some() && episodes == 1)?;
             anyhow::ensure!(
                 landing_plot.is_none() || episodes == 1,
                 "--landing-plot draws one release's landing: drop --episodes"
@@ -589,17 +626,7 @@ fn run(cli: Cli) -> Result<()> {
                 trace: false,
                 actions,
             };
-            if landing == AfterTouchDown::Rapier {
-                cfg.landing = Some(LandingConfig {
-                    duration_s: landing_time,
-                    substeps: landing_substeps,
-                    servos: landing_servos,
-                    stall_torque_nm: landing_stall_torque,
-                    friction: landing_friction,
-                    record_trace: landing_plot.is_some() && episodes == 1,
-                    ..LandingConfig::default()
-                });
-            }
+            cfg.landing = landing;
             if episodes > 1 || csv.is_some() || histogram.is_some() {
                 // A chunk at a time: only each release's figures (and CSV row) are kept.
                 let bar = indicatif::ProgressBar::new(episodes as u64);
@@ -727,8 +754,15 @@ fn run(cli: Cli) -> Result<()> {
             out,
             common,
         } => {
-            bounded("landing-time", landing_time, 0.0, 10.0)?;
-            bounded("landing-stall-torque", landing_stall_torque, 0.01, 100.0)?;
+            let landing = LandingFlags {
+                after: landing,
+                servos: landing_servos,
+                time_s: landing_time,
+                substeps: LandingConfig::default().substeps,
+                stall_torque_nm: landing_stall_torque,
+                friction: LandingConfig::default().friction,
+            }
+            .config(true)?;
             bounded("fps", fps, 1.0, 100.0)?;
             let [width, height] = [size[0], size[1]];
             bounded("size W", width as f64, 16.0, 2048.0)?;
@@ -736,15 +770,7 @@ fn run(cli: Cli) -> Result<()> {
             let given_model = common.model()?;
             let (policy, meta) = parse_policy(&spec, false, &given_model)?;
             let mut cfg = episode_config(&common, given_model, preset, meta.as_ref());
-            if landing == AfterTouchDown::Rapier {
-                cfg.landing = Some(LandingConfig {
-                    duration_s: landing_time,
-                    servos: landing_servos,
-                    stall_torque_nm: landing_stall_torque,
-                    record_trace: true,
-                    ..LandingConfig::default()
-                });
-            }
+            cfg.landing = landing;
             let episode = run_episode(policy.as_ref(), &cfg, seed, RunOptions::TRACED)?;
             let anim = cat_policies::animate::AnimationConfig { width, height, fps };
             let frames = cat_policies::animate::keyframes(&episode, fps);

@@ -27,7 +27,7 @@
 
 use crate::search::{cost, drop_summary, minimise, violation_deg, Found, SepCmaEs};
 use cat_env::table::{fly_table, Ending, ServoTable};
-use cat_env::{Landing, LandingConfig, LandingReport, Release, RobotModel};
+use cat_env::{FlightSummary, Landing, LandingConfig, LandingReport, Release, RobotModel};
 use rayon::prelude::*;
 
 /// Settings of `optimize`.
@@ -54,8 +54,17 @@ const STOPPED_RAD_S: f64 = 1e-3;
 /// issue's success: on its feet and at rest 1.0 s after touch-down).
 pub const LAND_DURATION_S: f64 = 1.0;
 
-/// One flight's cost and whether it meets every bound: (cost, feasible, E).
-fn flight_cost(model: &RobotModel, table: &ServoTable, cfg: &OptimizeConfig) -> (f64, bool, f64) {
+/// One flight of a table, scored.
+struct Scored {
+    /// E plus the penalties, J.
+    cost: f64,
+    /// Whether it meets every bound.
+    feasible: bool,
+    summary: FlightSummary,
+}
+
+/// Fly `table` and score it.
+fn flight_cost(model: &RobotModel, table: &ServoTable, cfg: &OptimizeConfig) -> Scored {
     let (s, flight) = fly_table(model, &cfg.release, table, Ending::DROP, cfg.max_step_s)
         .expect("a checked model and table fly");
     let mut c = cost(&s, cfg.tilt_deg);
@@ -65,7 +74,11 @@ fn flight_cost(model: &RobotModel, table: &ServoTable, cfg: &OptimizeConfig) -> 
         c += LAND_PENALTY_J_PER_RAD_S * moving;
         feasible &= moving <= STOPPED_RAD_S;
     }
-    (c, feasible, s.energy.total_j())
+    Scored {
+        cost: c,
+        feasible,
+        summary: s,
+    }
 }
 
 /// Land `table`'s flight in rapier3d: [`LAND_DURATION_S`] after touch-down,
@@ -160,20 +173,18 @@ pub fn knot_table(
     ServoTable::new(times, rates).expect("periodic times increase")
 }
 
-/// The best table of a search, with its convergence.
+/// The best table of a search, with its score and convergence.
 fn found(
-    model: &RobotModel,
     table: ServoTable,
-    cfg: &OptimizeConfig,
+    scored: Scored,
     evaluations: usize,
     convergence: Vec<(usize, f64)>,
 ) -> Found<()> {
-    let summary = drop_summary(model, &table, cfg.max_step_s, &cfg.release);
     Found {
         schedule: (),
-        feasible: flight_cost(model, &table, cfg).1,
+        feasible: scored.feasible,
         table,
-        summary,
+        summary: scored.summary,
         evaluations,
         convergence,
     }
@@ -223,7 +234,7 @@ fn polish(
             mean_command(start, t0, t0 + cfg.period_s)
         })
         .collect();
-    let eval = |x: &[f64]| flight_cost(model, &periodic_table(x, cfg.period_s, &limits), cfg).0;
+    let eval = |x: &[f64]| flight_cost(model, &periodic_table(x, cfg.period_s, &limits), cfg).cost;
     let before = convergence.last().map_or(f64::INFINITY, |p| p.1);
     let (_, x, used) = minimise(x0, sigma, evals, cfg.seed, eval, |n, c| {
         convergence.push((done + n, c.min(before)));
@@ -250,7 +261,8 @@ pub fn optimize_table(
     };
     let (table, used) = polish(model, start, cfg, cfg.evals, 0.5, progress);
     bar.finish_and_clear();
-    Ok(found(model, table, cfg, used, convergence))
+    let scored = flight_cost(model, &table, cfg);
+    Ok(found(table, scored, used, convergence))
 }
 
 /// The time the release takes to touch down with the servos still, s: the
@@ -294,9 +306,10 @@ pub fn optimize_from_nothing(
             let flights: Vec<_> = cands.par_iter().map(|x| flight(x)).collect();
             used += cands.len();
             run_used += cands.len();
-            let costs: Vec<f64> = flights.iter().map(|f| f.0).collect();
-            for (x, &(c, feasible, e)) in cands.iter().zip(&flights) {
-                if feasible && best.as_ref().is_none_or(|b| e < b.0) {
+            let costs: Vec<f64> = flights.iter().map(|f| f.cost).collect();
+            for (x, f) in cands.iter().zip(&flights) {
+                let (c, e) = (f.cost, f.summary.energy.total_j());
+                if f.feasible && best.as_ref().is_none_or(|b| e < b.0) {
                     best = Some((e, knot_table(x, knots, horizon, cfg.period_s, &limits)));
                 }
                 if fallback.as_ref().is_none_or(|b| c < b.0) {
@@ -339,20 +352,20 @@ pub fn optimize_from_nothing(
     bar.finish_and_clear();
     // The polish reports the best it saw; keep the restarts' table if that
     // one is better (the polish may find nothing better).
-    let polished_found = found(model, table, cfg, used + polished, Vec::new());
-    let start_found = found(model, start, cfg, used + polished, Vec::new());
-    let better = |a: &Found<()>, b: &Found<()>| match (a.feasible, b.feasible) {
+    let (p, s) = (
+        flight_cost(model, &table, cfg),
+        flight_cost(model, &start, cfg),
+    );
+    let polish_is_better = match (p.feasible, s.feasible) {
         (true, false) => true,
         (false, true) => false,
-        _ => flight_cost(model, &a.table, cfg).0 <= flight_cost(model, &b.table, cfg).0,
+        _ => p.cost <= s.cost,
     };
-    let mut out = if better(&polished_found, &start_found) {
-        polished_found
-    } else {
-        start_found
-    };
-    out.convergence = convergence;
-    Ok(out)
+    let evaluations = used + polished;
+    Ok(match polish_is_better {
+        true => found(table, p, evaluations, convergence),
+        false => found(start, s, evaluations, convergence),
+    })
 }
 
 #[cfg(test)]
@@ -406,9 +419,11 @@ mod tests {
         };
         // The front twist still turning at touch-down, at 2 rad/s.
         let moving = ServoTable::new(vec![0.0], vec![[0.0, 0.0, 2.0, 0.0, 0.0]]).unwrap();
-        let (c0, f0, e0) = flight_cost(&model, &moving, &cfg);
+        let a = flight_cost(&model, &moving, &cfg);
+        let (c0, f0, e0) = (a.cost, a.feasible, a.summary.energy.total_j());
         cfg.land = true;
-        let (c1, f1, e1) = flight_cost(&model, &moving, &cfg);
+        let b = flight_cost(&model, &moving, &cfg);
+        let (c1, f1, e1) = (b.cost, b.feasible, b.summary.energy.total_j());
         assert_eq!(e0, e1);
         assert!(c1 > c0 + LAND_PENALTY_J_PER_RAD_S * 1.0, "{c0} {c1}");
         assert!(f0 || !f1);
