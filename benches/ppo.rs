@@ -1,6 +1,10 @@
-//! `cargo bench --bench ppo`: one PPO update at the default sizes (2 envs ×
-//! 256 steps, 10 epochs of 4 minibatches... as `PpoConfig::default()` says),
-//! collection and learning apart. Environments on 2 threads, candle on one.
+//! `cargo bench --bench ppo`: one PPO update, collection and learning apart,
+//! and whole (`update`), at the default sizes (`ppo_update`: 2 envs × 256
+//! steps, 10 epochs of 4 minibatches, as `PpoConfig::default()` says) and at
+//! the robust recipe's (`ppo_robust`: 16 envs × 256 steps, 5 epochs of 4
+//! minibatches of 1024 in 2 shards, 128-wide), whose whole update sets the
+//! robust run's wall time. Environments and learner on 2 threads, candle's
+//! own matrix products on one.
 
 use cat_train::config::RunConfig;
 use cat_train::ppo::Trainer;
@@ -11,17 +15,24 @@ fn ppo(c: &mut Criterion) {
     let _ = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build_global();
-    let run = RunConfig::paper();
-    let steps = (run.envs * run.train.ppo.num_steps) as u64;
-    let mut t = Trainer::new(&run, 2).unwrap();
-    let now = t.env_config_now();
-    let rollout = t.collect(&now).unwrap();
-    let mut group = c.benchmark_group("ppo_update");
-    group.sample_size(20);
-    group.throughput(Throughput::Elements(steps));
-    group.bench_function("collect_2_envs", |b| b.iter(|| t.collect(&now).unwrap()));
-    group.bench_function("learn", |b| b.iter(|| t.learn(&rollout).unwrap()));
-    group.finish();
+    let runs = [
+        ("ppo_update", RunConfig::paper(), 20),
+        ("ppo_robust", RunConfig::robust(), 10),
+    ];
+    for (name, run, samples) in runs {
+        let steps = (run.envs * run.train.ppo.num_steps) as u64;
+        let mut t = Trainer::new(&run, 2).unwrap();
+        let now = t.env_config_now();
+        let rollout = t.collect(&now).unwrap();
+        let mut group = c.benchmark_group(name);
+        group.sample_size(samples);
+        group.throughput(Throughput::Elements(steps));
+        let collect = format!("collect_{}_envs", run.envs);
+        group.bench_function(collect, |b| b.iter(|| t.collect(&now).unwrap()));
+        group.bench_function("learn", |b| b.iter(|| t.learn(&rollout).unwrap()));
+        group.bench_function("update", |b| b.iter(|| t.iterate().unwrap()));
+        group.finish();
+    }
 }
 
 criterion_group!(benches, ppo);

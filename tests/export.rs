@@ -7,19 +7,21 @@ use candle_core::{Device, Tensor};
 use cat_env::table::{fly_table, Ending};
 use cat_env::CatEnv;
 use cat_env::{ActionMode, EnvConfig, Preset};
-use cat_env::{ACT_DIM, OBS_DIM};
+use cat_env::{ACT_DIM, OBS_DIM, OBS_NAMES};
 use cat_policies::export::*;
 use cat_policies::{LearnedPolicy, Policy};
-use cat_train::config::{PpoConfig, RunConfig, TrainConfig};
+use cat_train::config::{ActorInputs, PpoConfig, RunConfig, TrainConfig};
 use cat_train::ppo::Trainer;
 use std::path::Path;
 use std::process::Command;
 
-/// A policy trained for a few updates (enough to leave the initial weights).
+/// A policy on the robot's own sensors, trained for a few updates (enough
+/// to leave the initial weights).
 fn policy() -> (LearnedPolicy, Trainer) {
     let cfg = PpoConfig {
         total_steps: 2048,
         num_steps: 256,
+        actor_inputs: ActorInputs::Onboard,
         ..PpoConfig::default()
     };
     let run = RunConfig {
@@ -162,6 +164,11 @@ fn table_header_compiles_replays_exactly_and_flies_like_the_policy() {
     assert!((s.tilt_back_deg - summary.tilt_back_deg).abs() < 0.05);
 }
 
+/// The actor's raw inputs in an observation: what the firmware hands `policy_act`.
+fn actor_inputs(p: &LearnedPolicy, o: &[f32; OBS_DIM]) -> Vec<f32> {
+    p.actor_in.iter().map(|i| o[i.obs_index]).collect()
+}
+
 /// A few hundred observations along episodes of the robust preset, flown by `p`.
 fn recorded_observations(p: &LearnedPolicy) -> Vec<[f32; OBS_DIM]> {
     let cfg = EnvConfig::for_preset(Preset::Robust, p.meta.model, ActionMode::ServoRates);
@@ -192,17 +199,26 @@ fn c_actor_matches_candle_on_recorded_observations() {
     let obs = recorded_observations(&p);
     assert!(obs.len() > 300, "{}", obs.len());
     // candle's actor on the normalised observations, clipped as the firmware clips.
-    let z: Vec<f32> = obs.iter().flat_map(|o| p.normalize(o)).collect();
-    let zt = Tensor::from_vec(z, (obs.len(), OBS_DIM), &Device::Cpu).unwrap();
+    assert!(p.is_onboard());
+    let z: Vec<f32> = obs.iter().flat_map(|o| p.actor_input(o)).collect();
+    let zt = Tensor::from_vec(z, (obs.len(), p.actor_in.len()), &Device::Cpu).unwrap();
     let candle: Vec<Vec<f32>> = trainer.net.actor_mean(&zt).unwrap().to_vec2().unwrap();
     let dir = tempfile::tempdir().unwrap();
     for int8 in [false, true] {
         let name = if int8 { "net_q8" } else { "net_f32" };
-        std::fs::write(
-            dir.path().join(format!("{name}.h")),
-            network_c(&p, int8, hashes(&p)),
-        )
-        .unwrap();
+        let header = network_c(&p, int8, hashes(&p));
+        // The header documents its input vector element by element, units and tags.
+        for (k, i) in p.actor_in.iter().enumerate() {
+            let line = format!(
+                "obs[{k:2}] (element {:2}) {}",
+                i.obs_index, OBS_NAMES[i.obs_index]
+            );
+            assert!(header.contains(&line), "{line}");
+        }
+        let inputs = header.lines().filter(|l| l.starts_with(" *   obs["));
+        assert_eq!(inputs.clone().count(), p.actor_in.len());
+        assert!(inputs.clone().all(|l| !l.ends_with("[privileged]")));
+        std::fs::write(dir.path().join(format!("{name}.h")), header).unwrap();
         let main = dir.path().join(format!("{name}.c"));
         std::fs::write(
             &main,
@@ -225,7 +241,13 @@ fn c_actor_matches_candle_on_recorded_observations() {
         );
         let input: String = obs
             .iter()
-            .map(|o| o.iter().map(|x| format!("{x:e} ")).collect::<String>() + "\n")
+            .map(|o| {
+                actor_inputs(&p, o)
+                    .iter()
+                    .map(|x| format!("{x:e} "))
+                    .collect::<String>()
+                    + "\n"
+            })
             .collect();
         let mut child = Command::new(&exe)
             .stdin(std::process::Stdio::piped())
@@ -357,15 +379,20 @@ fn c_actors_run_on_the_robots_processor_in_qemu() {
     let obs = recorded_observations(&p);
     let dir = tempfile::tempdir().unwrap();
     let mut header = format!(
-        "#define CAT_OBS_COUNT {}\nstatic const float cat_obs[CAT_OBS_COUNT][{OBS_DIM}] = {{\n",
-        obs.len()
+        "#define CAT_OBS_COUNT {}\nstatic const float cat_obs[CAT_OBS_COUNT][{}] = {{\n",
+        obs.len(),
+        p.actor_in.len()
     );
     for o in &obs {
-        header += &format!("{{{}}},\n", o.map(|x| format!("{x:e}f")).join(", "));
+        let row: Vec<String> = actor_inputs(&p, o)
+            .iter()
+            .map(|x| format!("{x:e}f"))
+            .collect();
+        header += &format!("{{{}}},\n", row.join(", "));
     }
     std::fs::write(dir.path().join("obs.h"), header + "};\n").unwrap();
-    let z: Vec<f32> = obs.iter().flat_map(|o| p.normalize(o)).collect();
-    let zt = Tensor::from_vec(z, (obs.len(), OBS_DIM), &Device::Cpu).unwrap();
+    let z: Vec<f32> = obs.iter().flat_map(|o| p.actor_input(o)).collect();
+    let zt = Tensor::from_vec(z, (obs.len(), p.actor_in.len()), &Device::Cpu).unwrap();
     let candle: Vec<Vec<f32>> = trainer.net.actor_mean(&zt).unwrap().to_vec2().unwrap();
     let q8 = int8_policy(&p);
     for int8 in [false, true] {
@@ -432,4 +459,50 @@ fn c_actors_run_on_the_robots_processor_in_qemu() {
             v[1] + v[2]
         );
     }
+}
+
+/// The header's release momentum (the start of the firmware's angular
+/// momentum estimate) is the Rust sensors' own, on recorded releases.
+#[test]
+fn the_c_release_momentum_is_the_estimate_at_release() {
+    use cat_env::{spaces::OBS_GYRO, OBS_MOMENTUM_ESTIMATE};
+    let (p, _) = policy();
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("net.h"), network_c(&p, false, hashes(&p))).unwrap();
+    let cfg = EnvConfig::for_preset(Preset::Robust, p.meta.model, ActionMode::ServoRates);
+    let mut env = CatEnv::new(cfg).unwrap();
+    let mut calls = String::new();
+    let mut want = Vec::new();
+    for seed in 0..20 {
+        let (o, _) = env.reset(Some(seed)).unwrap();
+        let g = &o[OBS_GYRO..OBS_GYRO + 3];
+        calls += &format!(
+            "    {{ const float g[3] = {{{:e}f, {:e}f, {:e}f}}; cat_release_momentum(g, l); printf(\"%.9g %.9g %.9g\\n\", l[0], l[1], l[2]); }}\n",
+            g[0], g[1], g[2]
+        );
+        want.push(o[OBS_MOMENTUM_ESTIMATE..OBS_MOMENTUM_ESTIMATE + 3].to_vec());
+    }
+    let main = dir.path().join("main.c");
+    std::fs::write(
+        &main,
+        format!("#include <stdio.h>\n#include \"net.h\"\nint main(void) {{\n    float l[3];\n    (void)policy_act;\n{calls}    return 0;\n}}\n"),
+    )
+    .unwrap();
+    let exe = dir.path().join("main");
+    compile("gcc", &HOST, &main, &exe);
+    let out = Command::new(&exe).output().unwrap();
+    let rows: Vec<Vec<f32>> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| l.split_whitespace().map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), want.len());
+    let mut spins = 0;
+    for (r, w) in rows.iter().zip(&want) {
+        let size = w.iter().map(|x| x.abs()).fold(0f32, f32::max);
+        spins += usize::from(size > 1e-3);
+        for k in 0..3 {
+            assert!((r[k] - w[k]).abs() <= 1e-5 * (1.0 + size), "{r:?} vs {w:?}");
+        }
+    }
+    assert!(spins > 10, "the releases spin");
 }

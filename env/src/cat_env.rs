@@ -12,7 +12,12 @@
 //!   [`crate::spaces::N_SENSOR_OBS`] are what the robot's own sensors give
 //!   (encoders, gyroscope, attitude estimate, clock), the rest are privileged
 //!   (known in simulation only).
-//! * Release: drawn by [`crate::release::Randomization`] at each reset.
+//! * Release: drawn by [`crate::release::Randomization`] at each reset,
+//!   with the sensor errors of [`crate::sensors`] and the control latency.
+//!   A command takes effect `latency` into its control period; until then
+//!   the previous one holds (in flight: the landing applies commands at
+//!   once, and [`CatEnv::run_table`] flies a table without latency, which
+//!   would only shift it as a whole).
 //!
 //! One step allocates nothing on the heap.
 
@@ -23,6 +28,7 @@ use crate::model::RobotModel;
 use crate::release::{Preset, Randomization};
 use crate::render::{cylinders, render, BodyPoses, Camera};
 use crate::reward::{RewardConfig, TouchDownPose};
+use crate::sensors::{release_inertia, SensorDraw, Sensors};
 use crate::spaces::{
     observation_space, pack_observation, ObservedState, Space, ACT_DIM, ACT_NAMES, OBS_DIM,
 };
@@ -202,6 +208,12 @@ pub struct CatEnv {
     /// The observation space's bounds, which [`CatEnv::observe`] clamps to.
     obs_low: [f32; OBS_DIM],
     obs_high: [f32; OBS_DIM],
+    /// The robot's sensors in this episode.
+    sensors: Sensors,
+    /// The last observation, as the sensors gave it.
+    obs: [f32; OBS_DIM],
+    /// The servo commands in force, rad/s (the latency holds them into the next period).
+    rates_in_force: [f64; ACT_DIM],
 }
 
 impl CatEnv {
@@ -238,6 +250,14 @@ impl CatEnv {
             done: true,
             obs_low: [0.0; OBS_DIM],
             obs_high: [0.0; OBS_DIM],
+            sensors: Sensors::new(
+                SensorDraw::EXACT,
+                0.0,
+                1.0 / cfg.control_hz,
+                nalgebra::Matrix3::identity(),
+            ),
+            obs: [0.0; OBS_DIM],
+            rates_in_force: [0.0; ACT_DIM],
         };
         env.set_bounds();
         Ok(env)
@@ -302,24 +322,30 @@ impl CatEnv {
             .cfg
             .randomization
             .sample(&self.cfg.model, &mut self.rng);
-        self.start(model, release)?;
+        let sensors = self.cfg.randomization.sensors.draw(&mut self.rng);
+        self.start(model, release, sensors)?;
         Ok((self.observe(), ResetInfo { release, model }))
     }
 
     /// Start an episode from a given robot and release instead of a sampled one
-    /// (Gymnasium's `reset` with options). The environment's random stream is
-    /// left as it was.
+    /// (Gymnasium's `reset` with options), with exact sensors and no latency.
+    /// The environment's random stream is left as it was.
     pub fn reset_to(
         &mut self,
         model: &RobotModel,
         release: &Release,
     ) -> Result<[f32; OBS_DIM], EnvError> {
         model.validate().map_err(FlightError::from)?;
-        self.start(*model, *release)?;
+        self.start(*model, *release, SensorDraw::EXACT)?;
         Ok(self.observe())
     }
 
-    fn start(&mut self, model: RobotModel, release: Release) -> Result<(), EnvError> {
+    fn start(
+        &mut self,
+        model: RobotModel,
+        release: Release,
+        sensors: SensorDraw,
+    ) -> Result<(), EnvError> {
         self.flight = Flight::new(&model, &release, flight_config(&self.cfg))?;
         self.servo_limits = model.servos.rate_limit_rad_s;
         self.energy_so_far = 0.0;
@@ -327,6 +353,10 @@ impl CatEnv {
         self.steps = 0;
         self.done = false;
         self.landing = None;
+        self.rates_in_force = [0.0; ACT_DIM];
+        let inertia = release_inertia(&self.cfg.model, &release.shape_rad);
+        self.sensors = Sensors::new(sensors, release.com_height_m, self.dt, inertia);
+        self.obs = self.measure();
         Ok(())
     }
 
@@ -383,6 +413,7 @@ impl CatEnv {
         }
         self.episode_return += reward;
         self.done = true;
+        self.obs = self.measure();
         Ok(self.outcome())
     }
 
@@ -424,6 +455,7 @@ impl CatEnv {
         };
         self.steps += 1;
         self.episode_return += reward;
+        self.obs = self.measure();
         let mut info = StepInfo {
             clipped,
             outcome: None,
@@ -443,8 +475,17 @@ impl CatEnv {
 
     /// A control step of the flight: (reward, terminated, truncated).
     fn step_flight(&mut self, rates: &[f64; ACT_DIM]) -> Result<(f64, bool, bool), EnvError> {
-        self.flight.set_servo_rates(rates)?;
-        let touched = self.flight.advance(self.dt);
+        let late_s = self.sensors.draw().latency_periods * self.dt;
+        let mut touched = false;
+        if late_s > 0.0 {
+            self.flight.set_servo_rates(&self.rates_in_force)?;
+            touched = self.flight.advance(late_s);
+        }
+        if !touched {
+            self.flight.set_servo_rates(rates)?;
+            touched = self.flight.advance(self.dt - late_s);
+        }
+        self.rates_in_force = *rates;
         let e = self.flight.energy().total_j();
         let mut reward = self.cfg.reward.energy_cost(e - self.energy_so_far);
         self.energy_so_far = e;
@@ -518,24 +559,32 @@ impl CatEnv {
         }
     }
 
-    /// The current observation (see [`crate::spaces::OBS_NAMES`]): of the flight, or of the
+    /// The current observation (see [`crate::spaces::OBS_NAMES`]), as the
+    /// sensors gave it at the last reset or step: of the flight, or of the
     /// rapier robot during the landing, clamped into the observation space
     /// (the gyro saturates at its full scale; see [`observation_space`]).
     pub fn observe(&self) -> [f32; OBS_DIM] {
-        let mut obs = self.observe_unclamped();
+        self.obs
+    }
+
+    /// Read the sensors: the next observation.
+    fn measure(&mut self) -> [f32; OBS_DIM] {
+        let truth = self.true_state();
+        let mut obs = pack_observation(&self.sensors.measure(&truth));
         for ((o, lo), hi) in obs.iter_mut().zip(&self.obs_low).zip(&self.obs_high) {
             *o = o.clamp(*lo, *hi);
         }
         obs
     }
 
-    fn observe_unclamped(&self) -> [f32; OBS_DIM] {
+    /// The state now, exact (the height estimate is the sensors' to set).
+    pub fn true_state(&self) -> ObservedState {
         if let Some(l) = &self.landing {
-            return l.observation(self.flight.time_s());
+            return l.observed_state(self.flight.time_s());
         }
         let f = &self.flight;
         let t = f.time_s();
-        pack_observation(&ObservedState {
+        ObservedState {
             joint_angles: f.joint_angles(),
             joint_rates: f.joint_rates(),
             front_gyro: f.front_gyro(),
@@ -546,7 +595,15 @@ impl CatEnv {
             com_vertical_velocity_m_s: f.com_velocity_at(t).z,
             front_angular_momentum: f.body_rotation(FRONT).transpose()
                 * f.initial_angular_momentum(),
-        })
+            front_rotation: f.body_rotation(FRONT),
+            estimated_height_m: 0.0,
+            estimated_front_momentum: Vector3::zeros(),
+        }
+    }
+
+    /// This episode's sensor errors.
+    pub fn sensor_errors(&self) -> &SensorDraw {
+        self.sensors.draw()
     }
 
     /// Change the reward weights (from the next step on): for curricula.

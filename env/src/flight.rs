@@ -213,7 +213,7 @@ pub struct Flight {
     ranges: [[f64; 2]; 5],
     rate_limits: [f64; 5],
     gears: [f64; 5],
-    accel_limit: f64,
+    accel_limits: [f64; 5],
     cfg: FlightConfig,
     time: f64,
     attitude: Quaternion<f64>,
@@ -293,7 +293,7 @@ impl Flight {
             ranges,
             rate_limits: model.joint_rate_limits(),
             gears: model.gear_ratios(),
-            accel_limit: model.servos.accel_limit_rad_s2,
+            accel_limits: model.servos.accel_limit_rad_s2,
             cfg,
             time: 0.0,
             attitude: *release.attitude.quaternion(),
@@ -391,7 +391,7 @@ impl Flight {
         while self.touchdown.is_none() && t_end - self.time > 1e-13 {
             guard += 1;
             let phases: [Phase; 5] = std::array::from_fn(|j| {
-                self.joints[j].phase(self.command[j], self.ranges[j], self.accel_limit)
+                self.joints[j].phase(self.command[j], self.ranges[j], self.accel_limits[j])
             });
             assert!(
                 guard < 1_000_000,

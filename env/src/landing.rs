@@ -197,7 +197,7 @@ pub struct Landing {
     rate_limits: [f64; 5],
     gears: [f64; 5],
     torque_limits: [f64; 5],
-    accel_limit: f64,
+    accel_limits: [f64; 5],
     peak_force: f64,
     /// Ground impulses of the last steps (a ring over the force window), N s.
     impulses: std::collections::VecDeque<Vector3<f64>>,
@@ -250,7 +250,7 @@ impl Landing {
             rate_limits: model.joint_rate_limits(),
             gears,
             torque_limits: gears.map(|g| cfg.stall_torque_nm * g),
-            accel_limit: model.servos.accel_limit_rad_s2,
+            accel_limits: model.servos.accel_limit_rad_s2,
             peak_force: 0.0,
             impulses: std::collections::VecDeque::new(),
             slip: [0.0; 5],
@@ -342,7 +342,7 @@ impl Landing {
             self.work += power.abs() * dt;
             self.signed_work += power * dt;
             self.servo_ref[j] =
-                self.servo_ref[j].run(self.command[j], self.ranges[j], self.accel_limit, dt);
+                self.servo_ref[j].run(self.command[j], self.ranges[j], self.accel_limits[j], dt);
             self.slip[j] = self.slip[j].max((q[j] - self.servo_ref[j].angle).abs());
         }
         let (force, touching) = self.robot.ground_contact();
@@ -379,14 +379,20 @@ impl Landing {
         Ok(())
     }
 
-    /// The observation of [`crate::spaces::OBS_NAMES`] now; `touchdown_s` is
-    /// the flight's time of touch-down (the clock goes on from it).
+    /// The observation of [`crate::spaces::OBS_NAMES`] now, exact (the
+    /// height estimate at 0); `touchdown_s` is the flight's time of
+    /// touch-down (the clock goes on from it).
     pub fn observation(&self, touchdown_s: f64) -> [f32; OBS_DIM] {
+        pack_observation(&self.observed_state(touchdown_s))
+    }
+
+    /// The true state that observations are made of (the height estimate at 0).
+    pub fn observed_state(&self, touchdown_s: f64) -> ObservedState {
         let r = &self.robot;
         let down = Vector3::new(0.0, 0.0, -1.0);
         let front = r.body_rotation(FRONT);
         let m = r.total_mass_kg();
-        pack_observation(&ObservedState {
+        ObservedState {
             joint_angles: r.joint_angles(),
             joint_rates: r.joint_rates(),
             front_gyro: front.transpose() * r.body_velocity(FRONT).1,
@@ -396,7 +402,10 @@ impl Landing {
             com_height_m: r.com().z,
             com_vertical_velocity_m_s: r.linear_momentum().z / m,
             front_angular_momentum: front.transpose() * r.angular_momentum(),
-        })
+            front_rotation: front,
+            estimated_height_m: 0.0,
+            estimated_front_momentum: Vector3::zeros(),
+        }
     }
 
     /// The samples recorded so far (with [`LandingConfig::record_trace`]).

@@ -19,6 +19,7 @@
 //! The environment:
 //! * [`spaces`]: the observation and action spec (names, bounds, mirror signs, packing).
 //! * [`release`]: release randomisation.
+//! * [`sensors`]: the errors of the robot's own sensors, and its firmware's estimate.
 //! * [`reward`]: the reward and its weights.
 //! * [`cat_env`]: [`CatEnv`], one robot with Gymnasium's API shape.
 //! * [`vec_env`]: [`VecEnv`], N environments stepped in parallel.
@@ -34,6 +35,7 @@ pub mod rapier_robot;
 pub mod release;
 pub mod render;
 pub mod reward;
+pub mod sensors;
 pub mod servo;
 pub mod spaces;
 pub mod table;
@@ -50,9 +52,11 @@ pub use nalgebra;
 pub use rapier_robot::{RapierRobot, RapierRobotConfig};
 pub use release::{Preset, Randomization};
 pub use reward::RewardConfig;
+pub use sensors::{SensorDraw, SensorErrors, Sensors};
 pub use spaces::{
-    ObservedState, Space, ACT_DIM, ACT_NAMES, MIRROR_ACT_SIGN, MIRROR_OBS_SIGN, N_SENSOR_OBS,
-    OBS_ANGULAR_MOMENTUM, OBS_DIM, OBS_NAMES,
+    is_onboard, ObservedState, Space, ACT_DIM, ACT_NAMES, MIRROR_ACT_SIGN, MIRROR_OBS_SIGN,
+    N_SENSOR_OBS, OBS_ANGULAR_MOMENTUM, OBS_DIM, OBS_HEIGHT_ESTIMATE, OBS_MOMENTUM_ESTIMATE,
+    OBS_NAMES,
 };
 pub use table::ServoTable;
 pub use vec_env::VecEnv;

@@ -73,13 +73,30 @@ pub struct Cylinder {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Servos {
-    /// Acceleration limit of every joint, joint side, rad/s².
-    pub accel_limit_rad_s2: f64,
+    /// Acceleration limit of each joint, joint side, rad/s², in the order
+    /// q2, q3, q5, q7, q9. A single number (the format before per-joint
+    /// limits) is read as the same limit for every joint.
+    #[serde(deserialize_with = "one_or_five")]
+    pub accel_limit_rad_s2: [f64; 5],
     /// Rate limit of each servo at the servo side, rad/s, in the order
     /// servo 2, 3, 5, 7, 9.
     pub rate_limit_rad_s: [f64; 5],
     /// Leg gear: joint rate = servo rate / `leg_gear_ratio` (servos 2 and 3).
     pub leg_gear_ratio: f64,
+}
+
+/// Five numbers, or one number for all five.
+fn one_or_five<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 5], D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum OneOrFive {
+        One(f64),
+        Five([f64; 5]),
+    }
+    Ok(match OneOrFive::deserialize(d)? {
+        OneOrFive::One(v) => [v; 5],
+        OneOrFive::Five(v) => v,
+    })
 }
 
 /// Joint ranges in rad. The twists (servos 5 and 9) are continuous.
@@ -125,7 +142,7 @@ impl RobotModel {
                 length_m: 0.100,
             },
             servos: Servos {
-                accel_limit_rad_s2: 1000.0,
+                accel_limit_rad_s2: [1000.0; 5],
                 rate_limit_rad_s: [15.0; 5],
                 leg_gear_ratio: 0.607,
             },
@@ -193,8 +210,16 @@ impl RobotModel {
         within("legs.mass_kg", self.legs.mass_kg, MASS_KG, "kg")?;
         within("legs.radius_m", self.legs.radius_m, SIZE_M, "m")?;
         within("legs.length_m", self.legs.length_m, SIZE_M, "m")?;
-        let accel = self.servos.accel_limit_rad_s2;
-        within("servos.accel_limit_rad_s2", accel, [1.0, 1e6], "rad/s²")?;
+        const ACCEL_FIELDS: [&str; 5] = [
+            "servos.accel_limit_rad_s2[0] (q2)",
+            "servos.accel_limit_rad_s2[1] (q3)",
+            "servos.accel_limit_rad_s2[2] (q5)",
+            "servos.accel_limit_rad_s2[3] (q7)",
+            "servos.accel_limit_rad_s2[4] (q9)",
+        ];
+        for (field, &v) in ACCEL_FIELDS.iter().zip(&self.servos.accel_limit_rad_s2) {
+            within(field, v, [1.0, 1e6], "rad/s²")?;
+        }
         let gear = self.servos.leg_gear_ratio;
         within("servos.leg_gear_ratio", gear, [1e-2, 1e2], "")?;
         const RATE_FIELDS: [&str; 5] = [
@@ -294,6 +319,23 @@ mod tests {
         m.validate().unwrap();
         let back = RobotModel::from_toml_str(&m.to_toml_string()).unwrap();
         assert_eq!(m, back);
+    }
+
+    #[test]
+    fn one_acceleration_limit_for_all_joints_still_reads() {
+        let text = RobotModel::paper()
+            .to_toml_string()
+            .replace("accel_limit_rad_s2 = [\n    1000.0,\n    1000.0,\n    1000.0,\n    1000.0,\n    1000.0,\n]", "accel_limit_rad_s2 = 800.0");
+        assert!(text.contains("accel_limit_rad_s2 = 800.0"), "{text}");
+        let m = RobotModel::from_toml_str(&text).unwrap();
+        assert_eq!(m.servos.accel_limit_rad_s2, [800.0; 5]);
+        let mut bad = RobotModel::paper();
+        bad.servos.accel_limit_rad_s2[3] = 0.0;
+        assert!(bad
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("accel_limit_rad_s2[3] (q7)"));
     }
 
     #[test]

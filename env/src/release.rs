@@ -1,14 +1,15 @@
 //! # release: how each episode's release is drawn
 //!
 //! [`Randomization`] is the spread of the release (attitude, spin, drop
-//! height) and of the robot (masses, servo rate limits) around the model's
-//! exact drop (`docs/model.md`, Release). [`Randomization::PAPER`] is that
+//! height), of the robot (masses, servo rate and acceleration limits) and of
+//! its sensors ([`SensorErrors`]) around the model's exact drop (`docs/model.md`, Release). [`Randomization::PAPER`] is that
 //! drop itself; [`Randomization::ROBUST`] is the `robust` preset. Angles
 //! are about world axes: roll about x away from upside down, then pitch
 //! about y.
 
 use crate::flight::Release;
 use crate::model::RobotModel;
+use crate::sensors::SensorErrors;
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -71,8 +72,12 @@ pub struct Randomization {
     pub drop_height_m: [f64; 2],
     /// Relative spread of every mass, ± fraction.
     pub mass_spread: f64,
-    /// Relative spread of every servo rate limit, ± fraction.
+    /// Relative spread of every servo rate limit, ± fraction, drawn per servo.
     pub servo_limit_spread: f64,
+    /// Relative spread of every joint's acceleration limit, ± fraction, drawn per servo.
+    pub servo_accel_spread: f64,
+    /// The errors of the robot's sensors and control loop.
+    pub sensors: SensorErrors,
 }
 
 impl Randomization {
@@ -84,15 +89,22 @@ impl Randomization {
         drop_height_m: [2.0, 2.0],
         mass_spread: 0.0,
         servo_limit_spread: 0.0,
+        servo_accel_spread: 0.0,
+        sensors: SensorErrors::NONE,
     };
-    /// Roll 180 ± 45°, pitch ± 20°, spin up to 1 rad/s, drop 1.2 to 3 m, masses ± 10 %.
+    /// Roll 180 ± 45°, pitch ± 20°, spin up to 1 rad/s, drop 1.2 to 3 m,
+    /// masses ± 10 %, each servo's rate and acceleration limits ± 15 % (the
+    /// spread of one hobby-servo model across units, loads and battery
+    /// charge), and [`SensorErrors::ROBUST`].
     pub const ROBUST: Randomization = Randomization {
         roll_deg: 45.0,
         pitch_deg: 20.0,
         spin_rad_s: 1.0,
         drop_height_m: [1.2, 3.0],
         mass_spread: 0.1,
-        servo_limit_spread: 0.0,
+        servo_limit_spread: 0.15,
+        servo_accel_spread: 0.15,
+        sensors: SensorErrors::ROBUST,
     };
 
     /// The spread a fraction `s` of the way from `self` to `other`: every
@@ -112,6 +124,8 @@ impl Randomization {
             ],
             mass_spread: l(self.mass_spread, other.mass_spread),
             servo_limit_spread: l(self.servo_limit_spread, other.servo_limit_spread),
+            servo_accel_spread: l(self.servo_accel_spread, other.servo_accel_spread),
+            sensors: self.sensors.lerp(&other.sensors, s),
         }
     }
 
@@ -144,9 +158,15 @@ impl Randomization {
         for (field, v) in [
             ("mass_spread", self.mass_spread),
             ("servo_limit_spread", self.servo_limit_spread),
+            ("servo_accel_spread", self.servo_accel_spread),
         ] {
             if !(0.0..1.0).contains(&v) {
                 return bad(field, v, "in [0, 1)");
+            }
+        }
+        for (field, v, max) in self.sensors.fields() {
+            if !(0.0..=max).contains(&v) {
+                return bad(field, v, "in [0, its largest meaningful value]");
             }
         }
         Ok(())
@@ -167,6 +187,9 @@ impl Randomization {
         spread(&mut model.legs.mass_kg, r.mass_spread, rng);
         for v in model.servos.rate_limit_rad_s.iter_mut() {
             spread(v, r.servo_limit_spread, rng);
+        }
+        for v in model.servos.accel_limit_rad_s2.iter_mut() {
+            spread(v, r.servo_accel_spread, rng);
         }
         let uniform = |a: f64, rng: &mut ChaCha8Rng| {
             if a > 0.0 {

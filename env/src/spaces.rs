@@ -1,7 +1,7 @@
 //! # spaces: the observation and action spec
 //!
 //! What the environment shows and takes, element by element: [`OBS_NAMES`]
-//! (each tagged `[sensor]` or `[privileged]`) and [`ACT_NAMES`], their
+//! (each tagged `[sensor]`, `[privileged]` or `[estimate]`) and [`ACT_NAMES`], their
 //! [`Space`]s with bounds, the mirror symmetry's signs, and
 //! [`pack_observation`], which turns an [`ObservedState`] into the
 //! observation vector. Both simulators use it: the exact flight
@@ -12,10 +12,10 @@
 
 use crate::model::RobotModel;
 use crate::release::Randomization;
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 /// Length of an observation.
-pub const OBS_DIM: usize = 27;
+pub const OBS_DIM: usize = 31;
 /// Observations 0..N_SENSOR_OBS come from the robot's own sensors.
 pub const N_SENSOR_OBS: usize = 19;
 /// Length of an action.
@@ -33,8 +33,18 @@ pub const OBS_COM_HEIGHT: usize = 19;
 pub const OBS_BACK_GRAVITY: usize = 21;
 /// Angular momentum about the centre of mass, front half's axes (3 elements).
 pub const OBS_ANGULAR_MOMENTUM: usize = 24;
+/// The firmware's height estimate.
+pub const OBS_HEIGHT_ESTIMATE: usize = 27;
+/// The firmware's angular momentum estimate, front half's axes (3 elements).
+pub const OBS_MOMENTUM_ESTIMATE: usize = 28;
 
-/// Every observation element, in order, with its unit, marked `[sensor]` or `[privileged]`.
+/// Every observation element, in order, with its unit, tagged `[sensor]`
+/// (the robot's encoders, gyroscope, attitude estimate and clock, with the
+/// errors of [`crate::sensors`]), `[privileged]` (exact, known in simulation
+/// only) or `[estimate]` (what the robot's firmware computes from its
+/// sensors: see [`crate::sensors::Sensors::measure`]). A policy
+/// the robot can run reads only `[sensor]` and `[estimate]` elements
+/// ([`is_onboard`]).
 ///
 /// The angular momentum (24..27) is what a spinning release leaves the robot
 /// to cancel: conserved in flight (so taken exactly from the release), and
@@ -69,7 +79,17 @@ pub const OBS_NAMES: [&str; OBS_DIM] = [
     "angular momentum about the centre of mass x, front half axes, kg m²/s [privileged]",
     "angular momentum about the centre of mass y, front half axes, kg m²/s [privileged]",
     "angular momentum about the centre of mass z, front half axes, kg m²/s [privileged]",
+    "height above ground from the release range and the clock, m [estimate]",
+    "angular momentum x from the release gyro and the attitude estimate, front half axes, kg m²/s [estimate]",
+    "angular momentum y from the release gyro and the attitude estimate, front half axes, kg m²/s [estimate]",
+    "angular momentum z from the release gyro and the attitude estimate, front half axes, kg m²/s [estimate]",
 ];
+
+/// Whether observation element `i` is one the robot has on board
+/// (`[sensor]` or `[estimate]`).
+pub fn is_onboard(i: usize) -> bool {
+    !OBS_NAMES[i].ends_with("[privileged]")
+}
 
 /// The robot's mirror symmetry (through S's x-z plane: world y, the twists
 /// q5 and q9 and their rates reversed) acting on an observation: element i of
@@ -85,6 +105,8 @@ pub const MIRROR_OBS_SIGN: [f32; OBS_DIM] = [
     1.0, 1.0, 1.0, // time, height, vertical velocity
     1.0, -1.0, 1.0, // gravity, back axes
     -1.0, 1.0, -1.0, // angular momentum (axial), front axes
+    1.0,  // height estimate
+    -1.0, 1.0, -1.0, // angular momentum estimate (axial), front axes
 ];
 
 /// The mirror symmetry acting on an action: the twist rates reversed.
@@ -139,6 +161,14 @@ pub struct ObservedState {
     pub com_vertical_velocity_m_s: f64,
     /// Angular momentum about the centre of mass in the front half's axes, kg m²/s.
     pub front_angular_momentum: Vector3<f64>,
+    /// Rotation taking the front half's axes into world axes (for the
+    /// sensors' estimates; not observed).
+    pub front_rotation: Matrix3<f64>,
+    /// The firmware's height estimate, m ([`crate::sensors::Sensors::measure`] sets it).
+    pub estimated_height_m: f64,
+    /// The firmware's angular momentum estimate, front half's axes, kg m²/s
+    /// ([`crate::sensors::Sensors::measure`] sets it).
+    pub estimated_front_momentum: Vector3<f64>,
 }
 
 /// The observation vector of [`OBS_NAMES`].
@@ -174,6 +204,10 @@ pub fn pack_observation(s: &ObservedState) -> [f32; OBS_DIM] {
         l_f.x as f32,
         l_f.y as f32,
         l_f.z as f32,
+        s.estimated_height_m as f32,
+        s.estimated_front_momentum.x as f32,
+        s.estimated_front_momentum.y as f32,
+        s.estimated_front_momentum.z as f32,
     ]
 }
 
@@ -195,7 +229,9 @@ pub const ANGULAR_MOMENTUM_RANGE: f32 = 5.0;
 /// * the gyro: its full scale, [`GYRO_FULL_SCALE_RAD_S`];
 /// * height: from the ground to the highest release (the robot falls from
 ///   rest); vertical velocity: ± g `t_max_s`;
-/// * angular momentum: ± [`ANGULAR_MOMENTUM_RANGE`].
+/// * angular momentum: ± [`ANGULAR_MOMENTUM_RANGE`];
+/// * the height estimate: from 0 to the highest release and its range error;
+/// * the angular momentum estimate: ± [`ANGULAR_MOMENTUM_RANGE`].
 ///
 /// An impact can force the joints past their servo's rate and (rapier's
 /// soft) joint limits, and bounce the robot: with a landing those bounds are
@@ -216,6 +252,7 @@ pub fn observation_space(
     let g = GYRO_FULL_SCALE_RAD_S;
     let am = ANGULAR_MOMENTUM_RANGE;
     let h_max = randomization.drop_height_m[1] as f32;
+    let h_est_max = (randomization.drop_height_m[1] + randomization.sensors.range_error_m) as f32;
     let v_max = (crate::flight::GRAVITY as f32) * t_max;
     let (lim, [l, u], [wl, wu], h_max, v_max) = match with_landing {
         false => (lim, [l, u], [wl, wu], h_max, v_max),
@@ -230,6 +267,8 @@ pub fn observation_space(
         0.0, 0.0, -v_max, // time, height, vertical velocity
         -1.0, -1.0, -1.0, // back gravity
         -am, -am, -am, // angular momentum
+        0.0, // height estimate
+        -am, -am, -am, // angular momentum estimate
     ];
     #[rustfmt::skip]
     let high: [f32; OBS_DIM] = [
@@ -238,6 +277,8 @@ pub fn observation_space(
         g, g, g, 1.0, 1.0, 1.0,
         t_max, h_max, v_max,
         1.0, 1.0, 1.0,
+        am, am, am,
+        h_est_max,
         am, am, am,
     ];
     Space {
@@ -260,15 +301,20 @@ mod tests {
         assert!(starts(OBS_COM_HEIGHT, "centre of mass height"));
         assert!(starts(OBS_BACK_GRAVITY + 2, "gravity direction z, back"));
         assert!(starts(OBS_ANGULAR_MOMENTUM, "angular momentum"));
-        assert_eq!(OBS_ANGULAR_MOMENTUM + 3, OBS_DIM);
-        // Every element is tagged, and the sensor ones come first.
+        assert!(starts(OBS_HEIGHT_ESTIMATE, "height above ground"));
+        assert_eq!(OBS_ANGULAR_MOMENTUM + 3, OBS_HEIGHT_ESTIMATE);
+        assert_eq!(OBS_HEIGHT_ESTIMATE + 1, OBS_MOMENTUM_ESTIMATE);
+        assert!(starts(OBS_MOMENTUM_ESTIMATE + 2, "angular momentum z from"));
+        assert_eq!(OBS_MOMENTUM_ESTIMATE + 3, OBS_DIM);
+        // Every element is tagged: the sensor ones first, the estimates last.
         for (i, n) in OBS_NAMES.iter().enumerate() {
-            let tag = if i < N_SENSOR_OBS {
-                "[sensor]"
-            } else {
-                "[privileged]"
+            let tag = match i {
+                _ if i < N_SENSOR_OBS => "[sensor]",
+                _ if i < OBS_HEIGHT_ESTIMATE => "[privileged]",
+                _ => "[estimate]",
             };
             assert!(n.ends_with(tag), "{i}: {n}");
+            assert_eq!(is_onboard(i), tag != "[privileged]");
         }
     }
 }

@@ -208,8 +208,11 @@ fn the_mirror_image_of_an_episode_is_an_episode() {
     // The robot is symmetric about S's x-z plane. A mirrored release, flown
     // with mirrored actions, must give the mirrored observations
     // (MIRROR_OBS_SIGN, MIRROR_ACT_SIGN) and the same reward, energy and tilts.
-    use cat_env::{MIRROR_ACT_SIGN, MIRROR_OBS_SIGN};
-    let cfg = robust(ActionMode::Normalized);
+    use cat_env::{SensorErrors, MIRROR_ACT_SIGN, MIRROR_OBS_SIGN};
+    // The symmetry is the dynamics': the sensors' drawn errors are not
+    // mirrored (and `reset_to` flies the twin with exact sensors).
+    let mut cfg = robust(ActionMode::Normalized);
+    cfg.randomization.sensors = SensorErrors::NONE;
     let mut rng = ChaCha8Rng::seed_from_u64(17);
     for episode in 0..4 {
         let mut env = CatEnv::new(cfg).unwrap();

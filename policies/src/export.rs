@@ -11,12 +11,14 @@
 //!   continuous-rotation hobby servo.
 //! * **Closed loop** ([`network_c`]): the actor and its observation
 //!   normalisation as C arrays (float32, or int8 with one scale per layer) and
-//!   `policy_act(const float obs[CAT_NET_OBS_DIM], float act[5])`, `act` the normalised
-//!   command in [−1, 1] (servo rate = act × `cat_net_rate_limit_rad_s`).
+//!   `policy_act(const float obs[CAT_NET_OBS_DIM], float act[5])`, `obs` the
+//!   actor's inputs (the checkpoint's `actor_inputs`, documented element by
+//!   element with units in the header), `act` the normalised command in
+//!   [−1, 1] (servo rate = act × `cat_net_rate_limit_rad_s`).
 
 use crate::evaluate::{run_episode, Policy, RunOptions};
 use crate::learned::{Dense, LearnedPolicy, Mlp};
-use cat_env::{ActionMode, EnvConfig, FlightSummary, Preset, ServoTable, OBS_DIM, OBS_NAMES};
+use cat_env::{ActionMode, EnvConfig, FlightSummary, Preset, ServoTable, OBS_NAMES};
 use std::fmt::Write as _;
 
 /// Rate-to-pulse mapping of a continuous-rotation hobby servo at 50 Hz:
@@ -288,7 +290,7 @@ pub fn network_flash_bytes(policy: &LearnedPolicy, int8: bool) -> usize {
     } else {
         0
     };
-    w * if int8 { 1 } else { 4 } + b * 4 + scales + 2 * OBS_DIM * 4 + 5 * 4
+    w * if int8 { 1 } else { 4 } + b * 4 + scales + 2 * policy.actor_in.len() * 4 + 5 * 4
 }
 
 /// The actor and its normalisation as C99, with `policy_act`.
@@ -301,36 +303,51 @@ pub fn network_c(policy: &LearnedPolicy, int8: bool, hashes: (u64, u64)) -> Stri
     );
     let _ = writeln!(
         s,
-        " * policy_act(obs, act): obs in the order below (CatEnv's observation), act the"
+        " * policy_act(obs, act): obs the actor's inputs in the order below, act the"
     );
     let _ = writeln!(s, " * normalised command in [-1, 1]; servo rate (rad/s, servo side) = act * cat_net_rate_limit_rad_s.");
     let _ = writeln!(
         s,
-        " * Weights: {}. Observation order:",
+        " * Weights: {}. Inputs (each tagged: [sensor] the robot's own sensors,",
         if int8 {
             "int8, one scale per layer"
         } else {
             "float32"
         }
     );
-    for (i, n) in OBS_NAMES.iter().enumerate() {
-        let _ = writeln!(s, " *   obs[{i:2}] {n}");
+    let _ = writeln!(
+        s,
+        " * [estimate] computed by the firmware from them, [privileged] only known in"
+    );
+    let _ = writeln!(
+        s,
+        " * simulation; the height estimate is the release range less g t^2 / 2, never"
+    );
+    let _ = writeln!(
+        s,
+        " * below 0, g = {} m/s^2; obs[i] is CatEnv's observation element j):",
+        cat_env::flight::GRAVITY
+    );
+    for (i, input) in policy.actor_in.iter().enumerate() {
+        let j = input.obs_index;
+        let _ = writeln!(s, " *   obs[{i:2}] (element {j:2}) {}", OBS_NAMES[j]);
     }
     let _ = writeln!(s, " */");
     let _ = writeln!(s, "#ifndef CAT_POLICY_NET_H\n#define CAT_POLICY_NET_H\n\n#include <stdint.h>\n#include <math.h>\n");
-    let _ = writeln!(s, "#define CAT_NET_OBS_DIM {OBS_DIM}");
+    let n_in = policy.actor_in.len();
+    let _ = writeln!(s, "#define CAT_NET_OBS_DIM {n_in}");
     let _ = writeln!(s, "#define CAT_NET_ACT_DIM 5");
     let _ = writeln!(s, "#define CAT_NET_MODEL_HASH 0x{:016x}ull", hashes.0);
     let _ = writeln!(s, "#define CAT_NET_POLICY_HASH 0x{:016x}ull\n", hashes.1);
-    let inv_std: Vec<f32> = m
-        .obs_var
+    let inv_std: Vec<f32> = policy
+        .actor_in
         .iter()
-        .map(|v| (1.0 / (v + 1e-8).sqrt()) as f32)
+        .map(|i| (1.0 / (i.var + 1e-8).sqrt()) as f32)
         .collect();
     let _ = writeln!(
         s,
         "static const float cat_net_obs_mean[CAT_NET_OBS_DIM] = {{{}}};",
-        c_floats(m.obs_mean.iter().map(|v| *v as f32))
+        c_floats(policy.actor_in.iter().map(|i| i.mean as f32))
     );
     let _ = writeln!(
         s,
@@ -346,6 +363,23 @@ pub fn network_c(policy: &LearnedPolicy, int8: bool, hashes: (u64, u64)) -> Stri
         s,
         "static const float cat_net_rate_limit_rad_s[CAT_NET_ACT_DIM] = {{{}}};\n",
         c_floats(m.model.servos.rate_limit_rad_s.iter().map(|v| *v as f32))
+    );
+    let inertia = cat_env::sensors::release_inertia(&m.model, &cat_env::Release::paper().shape_rad);
+    let _ = writeln!(
+        s,
+        "/* The release shape's locked inertia about the centre of mass, front half axes, kg m^2\n * (the nominal robot's). At release the joints are still, and the angular momentum\n * estimate starts as cat_release_momentum(gyro at release): the firmware keeps it\n * fixed in the world and turns it into the front half's axes with the attitude\n * estimate that gives it the gravity direction (CatEnv's sensors model). */"
+    );
+    let rows: Vec<String> = (0..3)
+        .map(|i| format!("{{{}}}", c_floats((0..3).map(|j| inertia[(i, j)] as f32))))
+        .collect();
+    let _ = writeln!(
+        s,
+        "static const float cat_release_inertia[3][3] = {{{}}};",
+        rows.join(", ")
+    );
+    let _ = writeln!(
+        s,
+        "static inline void cat_release_momentum(const float gyro[3], float l[3]) {{\n    int i;\n    for (i = 0; i < 3; ++i) {{\n        l[i] = cat_release_inertia[i][0] * gyro[0] + cat_release_inertia[i][1] * gyro[1] + cat_release_inertia[i][2] * gyro[2];\n    }}\n}}\n"
     );
     for (k, l) in policy.actor.layers.iter().enumerate() {
         if int8 {
@@ -392,12 +426,7 @@ pub fn network_c(policy: &LearnedPolicy, int8: bool, hashes: (u64, u64)) -> Stri
         );
     }
     let widths: Vec<usize> = policy.actor.layers.iter().map(|l| l.outputs).collect();
-    let max_w = widths
-        .iter()
-        .chain([&OBS_DIM])
-        .max()
-        .copied()
-        .unwrap_or(OBS_DIM);
+    let max_w = widths.iter().chain([&n_in]).max().copied().unwrap_or(n_in);
     let _ = writeln!(
         s,
         "\nstatic void policy_act(const float obs[CAT_NET_OBS_DIM], float act[CAT_NET_ACT_DIM]) {{"

@@ -15,7 +15,7 @@
 //! while collecting, so evaluation and training see the same network.
 
 use cat_env::RobotModel;
-use cat_env::{ACT_DIM, OBS_DIM};
+use cat_env::{ACT_DIM, OBS_DIM, OBS_NAMES};
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -44,7 +44,21 @@ pub enum CheckpointError {
 pub struct CheckpointMeta {
     /// Always [`CHECKPOINT_FORMAT`].
     pub format: String,
+    /// Length of `obs_names` (and of `obs_mean`, `obs_var`).
     pub obs_dim: usize,
+    /// The observation elements the normalisation covers, as
+    /// [`cat_env::OBS_NAMES`] spells them, tag included. Empty in checkpoints
+    /// written before it: the first `obs_dim` of today's names.
+    #[serde(default)]
+    pub obs_names: Vec<String>,
+    /// The actor's inputs by name, in order: what the robot must feed it.
+    /// Empty: every one of `obs_names`.
+    #[serde(default)]
+    pub actor_inputs: Vec<String>,
+    /// The critic's inputs by name (training only; it may read privileged
+    /// state). Empty: every one of `obs_names`.
+    #[serde(default)]
+    pub critic_inputs: Vec<String>,
     pub act_dim: usize,
     /// Hidden layer widths of actor and critic.
     pub hidden: Vec<usize>,
@@ -99,6 +113,14 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
     ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
 }
 
+/// tanh as 2σ(2x) − 1, as the trainer's candle networks compute it: within
+/// 2e-7 of `f32::tanh` (`tests` below) and a third of its cost, which was a
+/// tenth of a robust run's time (libm's `expm1f`, by `perf`).
+#[inline]
+pub fn tanh(x: f32) -> f32 {
+    2.0 / (1.0 + (-2.0 * x).exp()) - 1.0
+}
+
 impl Mlp {
     /// Forward pass of one input.
     pub fn forward(&self, x: &[f32]) -> Vec<f32> {
@@ -110,7 +132,7 @@ impl Mlp {
                 let row = &l.weight[o * l.inputs..(o + 1) * l.inputs];
                 *y += dot(row, &cur);
                 if k < last {
-                    *y = y.tanh();
+                    *y = tanh(*y);
                 }
             }
             cur = next;
@@ -119,10 +141,22 @@ impl Mlp {
     }
 }
 
+/// One input of a network: which observation element, and its normalisation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Input {
+    /// Index into [`cat_env::OBS_NAMES`].
+    pub obs_index: usize,
+    pub mean: f64,
+    pub var: f64,
+}
+
 /// A learned actor-critic policy with its observation normalisation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LearnedPolicy {
     pub meta: CheckpointMeta,
+    /// The actor's and the critic's inputs, in order.
+    pub actor_in: Vec<Input>,
+    pub critic_in: Vec<Input>,
     pub actor: Mlp,
     /// State-independent log standard deviation of the Gaussian policy.
     pub log_std: Vec<f32>,
@@ -147,11 +181,11 @@ impl CheckpointMeta {
                 format!("`{}` is not `{CHECKPOINT_FORMAT}`", self.format),
             );
         }
-        if self.obs_dim != OBS_DIM || self.act_dim != ACT_DIM {
+        if self.obs_dim > OBS_DIM || self.act_dim != ACT_DIM {
             return field(
                 "obs_dim, act_dim",
                 format!(
-                    "{} and {} are not this environment's {OBS_DIM} and {ACT_DIM}",
+                    "{} and {} do not fit this environment's {OBS_DIM} and {ACT_DIM}",
                     self.obs_dim, self.act_dim
                 ),
             );
@@ -176,7 +210,8 @@ impl CheckpointMeta {
         }
         // Normalisation statistics of real observations: radians, metres and
         // seconds, never near 1e6, with a positive, finite variance.
-        let n = OBS_DIM;
+        let n = self.obs_dim;
+        self.inputs()?;
         if self.obs_mean.len() != n || self.obs_var.len() != n {
             return field("obs_mean, obs_var", format!("must have {n} elements each"));
         }
@@ -213,28 +248,120 @@ impl CheckpointMeta {
     }
 }
 
+impl CheckpointMeta {
+    /// The observation names the normalisation covers (see `obs_names`).
+    pub fn obs_names(&self) -> Vec<String> {
+        match self.obs_names.is_empty() {
+            true => OBS_NAMES
+                .iter()
+                .take(self.obs_dim)
+                .map(|n| n.to_string())
+                .collect(),
+            false => self.obs_names.clone(),
+        }
+    }
+
+    /// The actor's inputs by name (see `actor_inputs`).
+    pub fn actor_input_names(&self) -> Vec<String> {
+        match self.actor_inputs.is_empty() {
+            true => self.obs_names(),
+            false => self.actor_inputs.clone(),
+        }
+    }
+
+    /// The critic's inputs by name (see `critic_inputs`).
+    pub fn critic_input_names(&self) -> Vec<String> {
+        match self.critic_inputs.is_empty() {
+            true => self.obs_names(),
+            false => self.critic_inputs.clone(),
+        }
+    }
+
+    /// The actor's and critic's inputs, resolved against today's
+    /// observation; a name it does not have is refused by field.
+    pub fn inputs(&self) -> Result<(Vec<Input>, Vec<Input>), String> {
+        let names = self.obs_names();
+        if names.len() != self.obs_dim {
+            return Err(format!(
+                "obs_names: {} names for obs_dim {}",
+                names.len(),
+                self.obs_dim
+            ));
+        }
+        if self.obs_mean.len() != names.len() || self.obs_var.len() != names.len() {
+            return Err(format!(
+                "obs_mean, obs_var: must have {} elements each",
+                names.len()
+            ));
+        }
+        let resolve = |field: &str, wanted: Vec<String>| -> Result<Vec<Input>, String> {
+            if wanted.is_empty() {
+                return Err(format!("{field}: no inputs"));
+            }
+            wanted
+                .iter()
+                .map(|w| {
+                    let k = names
+                        .iter()
+                        .position(|n| n == w)
+                        .ok_or_else(|| format!("{field}: `{w}` is not one of obs_names"))?;
+                    let obs_index = OBS_NAMES.iter().position(|n| n == w).ok_or_else(|| {
+                        format!("{field}: `{w}` is not an observation of this environment")
+                    })?;
+                    Ok(Input {
+                        obs_index,
+                        mean: self.obs_mean[k],
+                        var: self.obs_var[k],
+                    })
+                })
+                .collect()
+        };
+        Ok((
+            resolve("actor_inputs", self.actor_input_names())?,
+            resolve("critic_inputs", self.critic_input_names())?,
+        ))
+    }
+}
+
+/// Gather `inputs` from `obs` and normalise them as during training,
+/// clipped to ± `clip`.
+fn gather(inputs: &[Input], obs: &[f32; OBS_DIM], clip: f64) -> Vec<f32> {
+    inputs
+        .iter()
+        .map(|i| {
+            let z = (obs[i.obs_index] as f64 - i.mean) / (i.var + 1e-8).sqrt();
+            z.clamp(-clip, clip) as f32
+        })
+        .collect()
+}
+
 impl LearnedPolicy {
-    /// Normalise an observation as during training.
-    pub fn normalize(&self, obs: &[f32]) -> Vec<f32> {
-        let m = &self.meta;
-        obs.iter()
-            .enumerate()
-            .map(|(i, &x)| {
-                let z = (x as f64 - m.obs_mean[i]) / (m.obs_var[i] + 1e-8).sqrt();
-                z.clamp(-m.obs_clip, m.obs_clip) as f32
-            })
-            .collect()
+    /// The actor's input vector of an observation: gathered and normalised.
+    pub fn actor_input(&self, obs: &[f32; OBS_DIM]) -> Vec<f32> {
+        gather(&self.actor_in, obs, self.meta.obs_clip)
+    }
+
+    /// The critic's input vector of an observation.
+    pub fn critic_input(&self, obs: &[f32; OBS_DIM]) -> Vec<f32> {
+        gather(&self.critic_in, obs, self.meta.obs_clip)
     }
 
     /// The mean action (normalised, not yet clipped to [−1, 1]).
     pub fn action_mean(&self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
-        let a = self.actor.forward(&self.normalize(obs));
+        let a = self.actor.forward(&self.actor_input(obs));
         std::array::from_fn(|j| a[j])
     }
 
     /// The critic's value estimate.
     pub fn value(&self, obs: &[f32; OBS_DIM]) -> f32 {
-        self.critic.forward(&self.normalize(obs))[0]
+        self.critic.forward(&self.critic_input(obs))[0]
+    }
+
+    /// Whether the actor reads only what the robot has on board.
+    pub fn is_onboard(&self) -> bool {
+        self.actor_in
+            .iter()
+            .all(|i| cat_env::is_onboard(i.obs_index))
     }
 
     /// Tensors by name, in the layout of `policy.safetensors`.
@@ -270,10 +397,10 @@ impl LearnedPolicy {
             message,
         };
         meta.check().map_err(corrupt)?;
-        let mut widths = vec![meta.obs_dim];
-        widths.extend(&meta.hidden);
-        let mlp = |prefix: &str, out: usize| -> Result<Mlp, CheckpointError> {
-            let mut w = widths.clone();
+        let (actor_in, critic_in) = meta.inputs().map_err(corrupt)?;
+        let mlp = |prefix: &str, inputs: usize, out: usize| -> Result<Mlp, CheckpointError> {
+            let mut w = vec![inputs];
+            w.extend(&meta.hidden);
             w.push(out);
             let layers = w
                 .windows(2)
@@ -299,8 +426,8 @@ impl LearnedPolicy {
                 .collect::<Result<Vec<_>, _>>()?;
             Ok(Mlp { layers })
         };
-        let actor = mlp("actor", meta.act_dim)?;
-        let critic = mlp("critic", 1)?;
+        let actor = mlp("actor", actor_in.len(), meta.act_dim)?;
+        let critic = mlp("critic", critic_in.len(), 1)?;
         let log_std = match tensors.get("actor.log_std") {
             Some((s, d)) if *s == vec![meta.act_dim] => d.clone(),
             _ => return Err(corrupt("missing or misshapen actor.log_std".into())),
@@ -313,6 +440,8 @@ impl LearnedPolicy {
         }
         Ok(LearnedPolicy {
             meta,
+            actor_in,
+            critic_in,
             actor,
             log_std,
             critic,
@@ -343,15 +472,11 @@ impl LearnedPolicy {
                 path: meta_path.display().to_string(),
                 message: e.to_string(),
             })?;
-        if meta.obs_dim != OBS_DIM
-            || meta.act_dim != ACT_DIM
-            || meta.obs_mean.len() != OBS_DIM
-            || meta.obs_var.len() != OBS_DIM
-        {
+        if meta.act_dim != ACT_DIM || meta.obs_dim > OBS_DIM {
             return Err(CheckpointError::Foreign {
                 path: meta_path.display().to_string(),
                 message: format!(
-                    "observation/action sizes {}/{} do not match this environment's {OBS_DIM}/{ACT_DIM}",
+                    "observation/action sizes {}/{} do not fit this environment's {OBS_DIM}/{ACT_DIM}",
                     meta.obs_dim, meta.act_dim
                 ),
             });
@@ -492,26 +617,33 @@ mod tests {
             inputs: i,
             outputs: o,
         };
+        let meta = CheckpointMeta {
+            format: CHECKPOINT_FORMAT.into(),
+            obs_dim: OBS_DIM,
+            obs_names: vec![],
+            actor_inputs: vec![],
+            critic_inputs: vec![],
+            act_dim: ACT_DIM,
+            hidden: vec![8, 8],
+            activation: "tanh".into(),
+            obs_mean: vec![0.1; OBS_DIM],
+            obs_var: vec![2.0; OBS_DIM],
+            obs_count: 10.0,
+            obs_clip: 10.0,
+            preset: cat_env::Preset::Paper,
+            model: RobotModel::paper(),
+            control_hz: 50.0,
+            max_time_s: 1.5,
+            hyperparameters: serde_json::json!({}),
+            update: 3,
+            global_step: 300,
+            trainer_state: serde_json::json!({}),
+        };
+        let (actor_in, critic_in) = meta.inputs().unwrap();
         LearnedPolicy {
-            meta: CheckpointMeta {
-                format: CHECKPOINT_FORMAT.into(),
-                obs_dim: OBS_DIM,
-                act_dim: ACT_DIM,
-                hidden: vec![8, 8],
-                activation: "tanh".into(),
-                obs_mean: vec![0.1; OBS_DIM],
-                obs_var: vec![2.0; OBS_DIM],
-                obs_count: 10.0,
-                obs_clip: 10.0,
-                preset: cat_env::Preset::Paper,
-                model: RobotModel::paper(),
-                control_hz: 50.0,
-                max_time_s: 1.5,
-                hyperparameters: serde_json::json!({}),
-                update: 3,
-                global_step: 300,
-                trainer_state: serde_json::json!({}),
-            },
+            meta,
+            actor_in,
+            critic_in,
             actor: Mlp {
                 layers: vec![
                     dense(OBS_DIM, 8, 1.0),
@@ -524,6 +656,17 @@ mod tests {
                 layers: vec![dense(OBS_DIM, 8, 0.3), dense(8, 8, 1.0), dense(8, 1, 1.0)],
             },
         }
+    }
+
+    #[test]
+    fn the_fast_tanh_is_tanh() {
+        let mut worst = 0f32;
+        for k in -100_000..=100_000 {
+            let x = k as f32 * 1e-4;
+            worst = worst.max((tanh(x) - x.tanh()).abs());
+        }
+        assert!(worst <= 2e-7, "{worst:e}");
+        assert_eq!((tanh(-60.0), tanh(60.0)), (-1.0, 1.0));
     }
 
     #[test]
@@ -557,6 +700,34 @@ mod tests {
             let err = LearnedPolicy::load(&ck).unwrap_err().to_string();
             assert!(err.contains(field), "{field}: {err}");
         }
+    }
+
+    /// A checkpoint written before the inputs were named (27 observations,
+    /// no `obs_names`) reads its actor's inputs as the first 27 of today's.
+    #[test]
+    fn a_checkpoint_from_before_named_inputs_reads_the_first_observations() {
+        let mut p = tiny_policy();
+        let n = 27;
+        p.meta.obs_dim = n;
+        p.meta.obs_mean.truncate(n);
+        p.meta.obs_var.truncate(n);
+        for mlp in [&mut p.actor, &mut p.critic] {
+            let l = &mut mlp.layers[0];
+            l.weight = (0..l.outputs * n).map(|k| (k % 5) as f32 / 10.0).collect();
+            l.inputs = n;
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let ck = dir.path().join("old");
+        write_checkpoint_dir(&ck, &p, &[]).unwrap();
+        let back = LearnedPolicy::load(&ck).unwrap();
+        let idx: Vec<usize> = back.actor_in.iter().map(|i| i.obs_index).collect();
+        assert_eq!(idx, (0..n).collect::<Vec<_>>());
+        assert_eq!(back.meta.actor_input_names()[26], OBS_NAMES[26]);
+        assert!(!back.is_onboard());
+        // A name this environment does not have is refused by field.
+        let mut bad = back.meta.clone();
+        bad.actor_inputs = vec!["a thermometer [sensor]".into()];
+        assert!(bad.inputs().unwrap_err().contains("actor_inputs"));
     }
 
     #[test]

@@ -690,7 +690,8 @@ fn run(cli: Cli) -> Result<()> {
                         stats,
                         landing: landed,
                     };
-                    println!("{}", serde_json::to_string_pretty(&report)?);
+                    let v = with_actor_inputs(serde_json::to_value(report)?, meta.as_ref());
+                    println!("{}", serde_json::to_string_pretty(&v)?);
                 } else {
                     print!("{}", stats_table(&stats));
                     if let Some(l) = landed {
@@ -713,6 +714,7 @@ fn run(cli: Cli) -> Result<()> {
                 if json {
                     let mut v = serde_json::to_value(flight)?;
                     v["landing"] = serde_json::to_value(report)?;
+                    let v = with_actor_inputs(v, meta.as_ref());
                     println!("{}", serde_json::to_string_pretty(&v)?);
                 } else {
                     print!("{}", flight.to_table());
@@ -736,7 +738,8 @@ fn run(cli: Cli) -> Result<()> {
             };
             let report = EvalReport::from(&summary);
             if json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
+                let v = with_actor_inputs(serde_json::to_value(report)?, meta.as_ref());
+                println!("{}", serde_json::to_string_pretty(&v)?);
             } else {
                 print!("{}", report.to_table());
             }
@@ -991,4 +994,17 @@ fn run(cli: Cli) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// `v` with a learned policy's `"actor_inputs"`: the observation elements
+/// its actor reads, by name, each tagged `[sensor]`, `[estimate]` or
+/// `[privileged]`.
+fn with_actor_inputs(
+    mut v: serde_json::Value,
+    meta: Option<&cat_policies::learned::CheckpointMeta>,
+) -> serde_json::Value {
+    if let (Some(m), serde_json::Value::Object(o)) = (meta, &mut v) {
+        o.insert("actor_inputs".into(), m.actor_input_names().into());
+    }
+    v
 }

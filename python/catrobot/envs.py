@@ -17,8 +17,13 @@ Both take the same arguments:
   the robot from a fixed camera, a 600 × 480 × 3 uint8 image (height × width × RGB) (the renderer
   of ``policies animate``).
 
-Observations are the 35 float32 values of ``catrobot.OBS_NAMES``; the first
-19 are the robot's own sensors, the rest privileged simulation state. An
+Observations are the 28 float32 values of ``catrobot.OBS_NAMES``, each
+tagged: ``[sensor]`` (the robot's own sensors), ``[privileged]`` (exact
+simulation state) or ``[estimate]`` (computed by the robot's firmware from its
+sensors). In the ``robust`` preset the sensors carry their errors (gyro noise
+and bias, attitude error, encoder quantisation), and each servo's rate and
+acceleration limits and the control latency are drawn per release, as in
+Rust (``env/src/sensors.rs``); ``paper`` is exact. An
 episode is terminated at touch-down (or at the landing's end) and truncated at
 1.5 s in the air. The last step's ``info`` holds the outcome: ``flip_deg``,
 ``tilt_front_deg``, ``tilt_back_deg``, ``energy_j`` and its parts ``w1_j``

@@ -237,3 +237,31 @@ def test_render_draws_the_robot_falling():
     vec.reset(seed=0)
     frames = vec.render()
     assert len(frames) == 2 and frames[0].shape == (600, 480, 3)
+
+
+def test_the_robust_preset_carries_the_sensor_errors_and_paper_does_not():
+    # The encoders are 12 bit in `robust`: every joint angle the robot reads
+    # is a multiple of 2 pi / 4096. The gyro carries a bias drawn per release.
+    quantum = 2 * np.pi / 4096
+    joints = [catrobot.OBS_NAMES.index(f"q{k} {w}") for k, w in
+              [(2, "fore-leg swing, rad [sensor]"), (3, "hind-leg swing, rad [sensor]"),
+               (7, "waist bend, rad [sensor]")]]
+    robust = CatRobotEnv(preset="robust")
+    paper = CatRobotEnv(preset="paper")
+    action = np.full(5, 0.37, dtype=np.float32)
+    robust.reset(seed=4)
+    paper.reset(seed=4)
+    for _ in range(5):
+        r_obs = robust.step(action)[0]
+        p_obs = paper.step(action)[0]
+    r = r_obs[joints].astype(np.float64) / quantum
+    p = p_obs[joints].astype(np.float64) / quantum
+    assert np.all(np.abs(r - np.round(r)) < 1e-3), r
+    assert np.any(np.abs(p - np.round(p)) > 1e-2), p
+    # Seeded: the same seed gives the same errors.
+    again = CatRobotEnv(preset="robust")
+    again.reset(seed=4)
+    for _ in range(5):
+        a_obs = again.step(action)[0]
+    np.testing.assert_array_equal(a_obs, r_obs)
+    assert catrobot.OBS_NAMES[-1].endswith("[estimate]")

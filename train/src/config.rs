@@ -57,6 +57,20 @@ pub struct PpoConfig {
     /// Stop an update's epochs early past this approximate KL (0: never).
     #[arg(long, default_value_t = 0.0)]
     pub target_kl: f64,
+    /// What the actor reads. `full` (the `paper` default): the exact state, a
+    /// simulation result. `onboard` (the `robust` recipe): only the robot's
+    /// sensors and its firmware's estimates, so the policy can fly the robot;
+    /// the critic still reads every element (an asymmetric actor-critic).
+    #[arg(long, value_enum, default_value_t = ActorInputs::Full)]
+    #[serde(default)]
+    pub actor_inputs: ActorInputs,
+    /// Shards of each minibatch, whose gradients are computed in parallel
+    /// (on `--threads`) and summed in shard order: the result depends on the
+    /// shard count, never on the thread count. 1: the `paper` run's
+    /// minibatches of 128 are too small to share.
+    #[arg(long, default_value_t = 1)]
+    #[serde(default = "one_shard")]
+    pub learner_shards: usize,
     /// Width of each of the two hidden layers. 64: CleanRL's default.
     #[arg(long, default_value_t = 64)]
     pub hidden: usize,
@@ -70,6 +84,38 @@ pub struct PpoConfig {
     /// Adam ε. 1e-5: CleanRL's.
     #[arg(long, default_value_t = 1e-5)]
     pub adam_eps: f64,
+}
+
+/// Which observation elements ([`cat_env::OBS_NAMES`]) the actor reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ActorInputs {
+    /// Every `[sensor]` and `[privileged]` element: the exact state.
+    #[default]
+    Full,
+    /// The `[sensor]` and `[estimate]` elements: what the robot has on board.
+    Onboard,
+}
+
+impl ActorInputs {
+    /// The actor's inputs, as indices into the observation.
+    pub fn actor(self) -> Vec<usize> {
+        let estimate = |i: usize| cat_env::OBS_NAMES[i].ends_with("[estimate]");
+        (0..cat_env::OBS_DIM)
+            .filter(|&i| match self {
+                ActorInputs::Full => !estimate(i),
+                ActorInputs::Onboard => cat_env::is_onboard(i),
+            })
+            .collect()
+    }
+
+    /// The critic's inputs: the exact state, and whatever else the actor reads.
+    pub fn critic(self) -> Vec<usize> {
+        let (full, actor) = (ActorInputs::Full.actor(), self.actor());
+        (0..cat_env::OBS_DIM)
+            .filter(|i| full.contains(i) || actor.contains(i))
+            .collect()
+    }
 }
 
 /// How the reward weights and the release spread change over training:
@@ -118,6 +164,10 @@ pub struct TrainConfig {
 
 fn one() -> f64 {
     1.0
+}
+
+fn one_shard() -> usize {
+    1
 }
 
 /// Checkpoints written before the readiness curriculum had the reward's weight.
@@ -260,6 +310,12 @@ impl PpoConfig {
             self.target_kl,
             self.target_kl >= 0.0 && self.target_kl.is_finite(),
             ">= 0 and finite (0: off)",
+        )?;
+        check(
+            "learner-shards",
+            self.learner_shards,
+            (1..=64).contains(&self.learner_shards),
+            "in [1, 64]",
         )?;
         check(
             "hidden",
@@ -431,6 +487,10 @@ impl RunConfig {
         ppo.bound_coef = 0.01;
         // 64-64 cannot hold one flip for every release.
         ppo.hidden = 128;
+        // The robot's policy: its own sensors only.
+        ppo.actor_inputs = ActorInputs::Onboard;
+        // Minibatches of 1024 split over the two cores.
+        ppo.learner_shards = 2;
         // Energy at 2.5/J outweighs 20° to 30° of tilt: cheap but not upright.
         // Starting at 0.25/J lets the policy find the costlier motions that
         // cancel a spin before energy is squeezed out (seed 1: 85.1 % against 60.0 %).

@@ -11,7 +11,7 @@
 
 use anyhow::Result;
 use candle_core::{Device, Tensor, Var};
-use cat_env::{ACT_DIM, OBS_DIM};
+use cat_env::ACT_DIM;
 use cat_policies::learned::NamedTensors;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -88,13 +88,23 @@ pub fn orthogonal(rows: usize, cols: usize, gain: f64, rng: &mut ChaCha8Rng) -> 
 }
 
 impl Net {
-    /// Fresh networks: orthogonal weights (gain √2 hidden, 0.01 actor head, 1 critic head), zero biases.
-    pub fn new(hidden: usize, init_log_std: f64, rng: &mut ChaCha8Rng) -> Result<Self> {
+    /// Fresh networks of `inputs` (the actor's, the critic's) inputs:
+    /// orthogonal weights (gain √2 hidden, 0.01 actor head, 1 critic head), zero biases.
+    pub fn new(
+        inputs: [usize; 2],
+        hidden: usize,
+        init_log_std: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Self> {
         let h = hidden;
         let mut t: NamedTensors = NamedTensors::new();
-        for (prefix, out, head_gain) in [("actor", ACT_DIM, 0.01), ("critic", 1, 1.0)] {
+        let heads = [
+            ("actor", inputs[0], ACT_DIM, 0.01),
+            ("critic", inputs[1], 1, 1.0),
+        ];
+        for (prefix, n_in, out, head_gain) in heads {
             let dims = [
-                (OBS_DIM, h, 2f64.sqrt()),
+                (n_in, h, 2f64.sqrt()),
                 (h, h, 2f64.sqrt()),
                 (h, out, head_gain),
             ];
@@ -155,12 +165,16 @@ impl Net {
         Ok(candle_nn::ops::sigmoid(&x.affine(2.0, 0.0)?)?.affine(2.0, -1.0)?)
     }
 
-    /// A 3-layer MLP, tanh between the layers.
+    /// A 3-layer MLP, tanh between the layers. The bias enters as the outer
+    /// product of a column of ones with it, so that its gradient is a matrix
+    /// product too: candle's backward of a broadcast add sums over the rows
+    /// with a strided reduction, 9 % of a robust run's time (`perf`).
     fn mlp(&self, layers: &[(usize, usize); 3], x: &Tensor) -> Result<Tensor> {
         let mut h = x.clone();
+        let ones = Tensor::ones((x.dims()[0], 1), x.dtype(), x.device())?;
         for (k, &(w, b)) in layers.iter().enumerate() {
             let (w, b) = (self.vars[w].as_tensor(), self.vars[b].as_tensor());
-            h = h.matmul(&w.t()?)?.broadcast_add(b)?;
+            h = (h.matmul(&w.t()?)? + ones.matmul(&b.unsqueeze(0)?)?)?;
             if k < 2 {
                 h = Self::tanh(&h)?;
             }
@@ -168,7 +182,7 @@ impl Net {
         Ok(h)
     }
 
-    /// The actor's mean action for a batch of normalised observations (rows × OBS_DIM).
+    /// The actor's mean action for a batch of its normalised inputs (rows × inputs).
     pub fn actor_mean(&self, obs: &Tensor) -> Result<Tensor> {
         self.mlp(&self.actor, obs)
     }
@@ -285,7 +299,7 @@ mod tests {
     #[test]
     fn adam_takes_the_steps_worked_by_hand() {
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let net = Net::new(2, -1.0, &mut rng).unwrap();
+        let net = Net::new([cat_env::OBS_DIM; 2], 2, -1.0, &mut rng).unwrap();
         let mut adam = Adam::new(&net, 1e-5);
         let w0 = net.tensors().unwrap();
         let lr = 0.01;

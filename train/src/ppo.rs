@@ -22,11 +22,12 @@ use crate::config::{RunConfig, TrainConfig};
 use crate::nn::{Adam, Net, RunningMeanStd};
 use anyhow::Result;
 use candle_core::{Device, Tensor, D};
-use cat_env::{EnvConfig, EpisodeOutcome, Preset, VecEnv, ACT_DIM, OBS_DIM};
+use cat_env::{EnvConfig, EpisodeOutcome, Preset, VecEnv, ACT_DIM, OBS_DIM, OBS_NAMES};
 use cat_policies::learned::{CheckpointMeta, LearnedPolicy, CHECKPOINT_FORMAT};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// ln(2π), for the Gaussian's log-density.
@@ -53,13 +54,17 @@ pub struct Trainer {
     pub global_step: u64,
     pub update: u64,
     pub seed: u64,
+    /// The learning phase's threads (the minibatch shards run on them).
+    pub learner: rayon::ThreadPool,
 }
 
 /// One rollout, step-major: row `step × envs + env` of every buffer.
 pub struct RolloutBuffer {
     pub envs: usize,
-    /// Normalised observations the policy saw, rows × OBS_DIM.
-    pub obs: Vec<f32>,
+    /// The actor's normalised inputs, rows × its input count.
+    pub actor_obs: Vec<f32>,
+    /// The critic's normalised inputs, rows × its input count.
+    pub critic_obs: Vec<f32>,
     /// The raw observations (for the running normalisation), rows × OBS_DIM.
     pub raw_obs: Vec<f32>,
     /// Sampled (unclipped) actions, rows × ACT_DIM.
@@ -120,7 +125,11 @@ impl Trainer {
         );
         let env_cfg = run.env_config();
         let mut rng = ChaCha8Rng::seed_from_u64(run.seed);
-        let net = Net::new(ppo.hidden, ppo.init_log_std, &mut rng)?;
+        let inputs = [
+            ppo.actor_inputs.actor().len(),
+            ppo.actor_inputs.critic().len(),
+        ];
+        let net = Net::new(inputs, ppo.hidden, ppo.init_log_std, &mut rng)?;
         let adam = Adam::new(&net, ppo.adam_eps);
         let updates = ppo.num_updates(n_envs);
         let first = cfg.curriculum.env_config_at(&env_cfg, 0, updates);
@@ -138,6 +147,9 @@ impl Trainer {
             global_step: 0,
             update: 0,
             seed: run.seed,
+            learner: rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()?,
             cfg,
         })
     }
@@ -150,9 +162,14 @@ impl Trainer {
     /// The current policy with its normalisation, for acting and saving.
     pub fn policy(&self) -> Result<LearnedPolicy> {
         let hidden = self.cfg.ppo.hidden;
+        let names = |idx: Vec<usize>| idx.iter().map(|&i| OBS_NAMES[i].to_string()).collect();
+        let inputs = self.cfg.ppo.actor_inputs;
         let meta = CheckpointMeta {
             format: CHECKPOINT_FORMAT.into(),
             obs_dim: OBS_DIM,
+            obs_names: names((0..OBS_DIM).collect()),
+            actor_inputs: names(inputs.actor()),
+            critic_inputs: names(inputs.critic()),
             act_dim: ACT_DIM,
             hidden: vec![hidden, hidden],
             activation: "tanh".into(),
@@ -231,12 +248,13 @@ impl Trainer {
             let mut r = EnvRollout::default();
             for _ in 0..t_len {
                 let o: [f32; OBS_DIM] = obs_row.try_into().expect("rows are OBS_DIM long");
-                let z = policy.normalize(&o);
-                let mean = policy.actor.forward(&z);
+                let (za, zc) = (policy.actor_input(&o), policy.critic_input(&o));
+                let mean = policy.actor.forward(&za);
                 let mut step = EnvStep {
                     raw_obs: o,
-                    obs: z[..].try_into().expect("normalised rows are OBS_DIM long"),
-                    value: policy.critic.forward(&z)[0],
+                    value: policy.critic.forward(&zc)[0],
+                    actor_obs: za,
+                    critic_obs: zc,
                     ..EnvStep::default()
                 };
                 let mut action = [0f32; ACT_DIM];
@@ -328,33 +346,32 @@ impl Trainer {
             }
             for chunk in idx.chunks_exact(mb) {
                 let m = Minibatch::gather(buf, &adv, &returns, chunk)?;
-                let mu = self.net.actor_mean(&m.obs)?;
-                let log_std = self.net.log_std();
-                let new_lp = gaussian_log_prob(&m.actions, &mu, log_std)?;
-                let entropy = gaussian_entropy(log_std)?;
-                let logratio = (&new_lp - &m.log_probs)?;
-                let ratio = logratio.exp()?;
-                let pg1 = (m.advantages.neg()? * &ratio)?;
-                let pg2 = (m.advantages.neg()? * ratio.clamp(1.0 - c, 1.0 + c)?)?;
-                let pg_loss = pg1.maximum(&pg2)?.mean_all()?;
-                let v = self.net.value(&m.obs)?.squeeze(1)?;
-                let v_unclipped = (&v - &m.returns)?.sqr()?;
-                let v_clipped =
-                    ((&m.values + (&v - &m.values)?.clamp(-c, c)?)? - &m.returns)?.sqr()?;
-                let v_loss = (v_unclipped.maximum(&v_clipped)?.mean_all()? * 0.5)?;
-                let mut loss =
-                    ((&pg_loss - (&entropy * ppo.ent_coef)?)? + (&v_loss * ppo.vf_coef)?)?;
-                if ppo.bound_coef > 0.0 {
-                    let excess = (mu.abs()? - 1.0)?.relu()?;
-                    let bound_loss = excess.sqr()?.sum(D::Minus1)?.mean_all()?;
-                    loss = (loss + (bound_loss * ppo.bound_coef)?)?;
+                // The minibatch's loss is the sum of its shards' (each shard's
+                // mean weighted by its share of the rows), and so is its
+                // gradient: summed in shard order, the same for any thread count.
+                let shards = m.shards(ppo.learner_shards)?;
+                let net = &self.net;
+                let outs: Vec<ShardOut> = self.learner.install(|| {
+                    shards
+                        .par_iter()
+                        .enumerate()
+                        .map(|(k, (sh, w))| shard_loss(net, sh, *w, k == 0, &ppo))
+                        .collect::<Result<_>>()
+                })?;
+                let mut grads = outs[0].grads.clone();
+                for o in &outs[1..] {
+                    for (g, h) in grads.iter_mut().zip(&o.grads) {
+                        g.iter_mut().zip(h).for_each(|(g, h)| *g += h);
+                    }
                 }
-                let mut grads = self.gradients(&loss)?;
                 clip_global_norm(&mut grads, ppo.max_grad_norm);
                 self.adam.step(&self.net, &grads, lr)?;
 
-                let lr_v = logratio.to_vec1::<f32>()?;
-                let ra_v = ratio.to_vec1::<f32>()?;
+                let lr_v: Vec<f32> = outs
+                    .iter()
+                    .flat_map(|o| o.logratio.iter().copied())
+                    .collect();
+                let ra_v: Vec<f32> = outs.iter().flat_map(|o| o.ratio.iter().copied()).collect();
                 let kl = lr_v
                     .iter()
                     .zip(&ra_v)
@@ -364,9 +381,9 @@ impl Trainer {
                 s.approx_kl += kl as f64;
                 let clipped = ra_v.iter().filter(|r| (**r as f64 - 1.0).abs() > c).count();
                 s.clip_fraction += clipped as f64 / ra_v.len() as f64;
-                s.policy_loss += pg_loss.to_scalar::<f32>()? as f64;
-                s.value_loss += v_loss.to_scalar::<f32>()? as f64;
-                s.entropy += entropy.to_scalar::<f32>()? as f64;
+                s.policy_loss += outs.iter().map(|o| o.policy_loss).sum::<f64>();
+                s.value_loss += outs.iter().map(|o| o.value_loss).sum::<f64>();
+                s.entropy += outs[0].entropy;
                 n_mb += 1.0;
                 if ppo.target_kl > 0.0 && kl as f64 > ppo.target_kl {
                     break 'epochs;
@@ -394,20 +411,71 @@ impl Trainer {
         };
         Ok(s)
     }
+}
 
-    /// The loss's gradient for every parameter, flat, in the net's order.
-    fn gradients(&self, loss: &Tensor) -> Result<Vec<Vec<f32>>> {
-        let grads = loss.backward()?;
-        let flat = self
-            .net
-            .vars
-            .iter()
-            .map(|v| match grads.get(v.as_tensor()) {
-                Some(g) => g.flatten_all()?.to_vec1::<f32>(),
-                None => Ok(vec![0.0; v.as_tensor().elem_count()]),
-            });
-        Ok(flat.collect::<candle_core::Result<_>>()?)
+/// One shard's part of a minibatch's update.
+struct ShardOut {
+    /// The gradient of the shard's weighted loss, flat, in the net's order.
+    grads: Vec<Vec<f32>>,
+    logratio: Vec<f32>,
+    ratio: Vec<f32>,
+    /// The shard's weighted policy and value losses, and the entropy.
+    policy_loss: f64,
+    value_loss: f64,
+    entropy: f64,
+}
+
+/// The PPO loss of a shard `m` of a minibatch, weighted by `w` (its share of
+/// the minibatch's rows), and its gradient: the clipped surrogate, the
+/// clipped value loss, the bound loss and (`with_entropy`: the first shard
+/// only, unweighted) the entropy bonus.
+fn shard_loss(
+    net: &Net,
+    m: &Minibatch,
+    w: f64,
+    with_entropy: bool,
+    ppo: &crate::config::PpoConfig,
+) -> Result<ShardOut> {
+    let c = ppo.clip_coef;
+    let mu = net.actor_mean(&m.actor_obs)?;
+    let log_std = net.log_std();
+    let new_lp = gaussian_log_prob(&m.actions, &mu, log_std)?;
+    let entropy = gaussian_entropy(log_std)?;
+    let logratio = (&new_lp - &m.log_probs)?;
+    let ratio = logratio.exp()?;
+    let pg1 = (m.advantages.neg()? * &ratio)?;
+    let pg2 = (m.advantages.neg()? * ratio.clamp(1.0 - c, 1.0 + c)?)?;
+    let pg_loss = pg1.maximum(&pg2)?.mean_all()?;
+    let v = net.value(&m.critic_obs)?.squeeze(1)?;
+    let v_unclipped = (&v - &m.returns)?.sqr()?;
+    let v_clipped = ((&m.values + (&v - &m.values)?.clamp(-c, c)?)? - &m.returns)?.sqr()?;
+    let v_loss = (v_unclipped.maximum(&v_clipped)?.mean_all()? * 0.5)?;
+    let ent_coef = if with_entropy { ppo.ent_coef / w } else { 0.0 };
+    let mut loss = ((&pg_loss - (&entropy * ent_coef)?)? + (&v_loss * ppo.vf_coef)?)?;
+    if ppo.bound_coef > 0.0 {
+        let excess = (mu.abs()? - 1.0)?.relu()?;
+        let bound_loss = excess.sqr()?.sum(D::Minus1)?.mean_all()?;
+        loss = (loss + (bound_loss * ppo.bound_coef)?)?;
     }
+    let grads = gradients(net, &(loss * w)?)?;
+    Ok(ShardOut {
+        grads,
+        logratio: logratio.to_vec1::<f32>()?,
+        ratio: ratio.to_vec1::<f32>()?,
+        policy_loss: pg_loss.to_scalar::<f32>()? as f64 * w,
+        value_loss: v_loss.to_scalar::<f32>()? as f64 * w,
+        entropy: entropy.to_scalar::<f32>()? as f64,
+    })
+}
+
+/// The loss's gradient for every parameter, flat, in the net's order.
+fn gradients(net: &Net, loss: &Tensor) -> Result<Vec<Vec<f32>>> {
+    let grads = loss.backward()?;
+    let flat = net.vars.iter().map(|v| match grads.get(v.as_tensor()) {
+        Some(g) => g.flatten_all()?.to_vec1::<f32>(),
+        None => Ok(vec![0.0; v.as_tensor().elem_count()]),
+    });
+    Ok(flat.collect::<candle_core::Result<_>>()?)
 }
 
 /// Generalised advantage estimation over a step-major rollout of
@@ -468,7 +536,8 @@ pub fn clip_global_norm(grads: &mut [Vec<f32>], max_norm: f64) {
 
 /// One minibatch as tensors, its advantages normalised.
 struct Minibatch {
-    obs: Tensor,
+    actor_obs: Tensor,
+    critic_obs: Tensor,
     actions: Tensor,
     log_probs: Tensor,
     advantages: Tensor,
@@ -477,6 +546,33 @@ struct Minibatch {
 }
 
 impl Minibatch {
+    /// The minibatch cut into `n` shards of consecutive rows (as even as can
+    /// be), each with its share of the rows. One shard is the minibatch itself.
+    fn shards(&self, n: usize) -> Result<Vec<(Minibatch, f64)>> {
+        let k = self.log_probs.dims()[0];
+        let n = n.clamp(1, k);
+        let mut out = Vec::with_capacity(n);
+        let mut start = 0;
+        for s in 0..n {
+            let len = k / n + usize::from(s < k % n);
+            let cut = |t: &Tensor| t.narrow(0, start, len);
+            out.push((
+                Minibatch {
+                    actor_obs: cut(&self.actor_obs)?,
+                    critic_obs: cut(&self.critic_obs)?,
+                    actions: cut(&self.actions)?,
+                    log_probs: cut(&self.log_probs)?,
+                    advantages: cut(&self.advantages)?,
+                    returns: cut(&self.returns)?,
+                    values: cut(&self.values)?,
+                },
+                len as f64 / k as f64,
+            ));
+            start += len;
+        }
+        Ok(out)
+    }
+
     fn gather(buf: &RolloutBuffer, adv: &[f32], ret: &[f32], rows: &[u32]) -> Result<Self> {
         let dev = Device::Cpu;
         let take = |src: &[f32], width: usize| -> Vec<f32> {
@@ -492,8 +588,13 @@ impl Minibatch {
             .iter_mut()
             .for_each(|x| *x = (*x - mean) / (sd + 1e-8));
         let k = rows.len();
+        let (na, nc) = (
+            buf.actor_obs.len() / buf.rows(),
+            buf.critic_obs.len() / buf.rows(),
+        );
         Ok(Minibatch {
-            obs: Tensor::from_vec(take(&buf.obs, OBS_DIM), (k, OBS_DIM), &dev)?,
+            actor_obs: Tensor::from_vec(take(&buf.actor_obs, na), (k, na), &dev)?,
+            critic_obs: Tensor::from_vec(take(&buf.critic_obs, nc), (k, nc), &dev)?,
             actions: Tensor::from_vec(take(&buf.actions, ACT_DIM), (k, ACT_DIM), &dev)?,
             log_probs: Tensor::from_vec(take(&buf.log_probs, 1), k, &dev)?,
             advantages: Tensor::from_vec(mb_adv, k, &dev)?,
@@ -507,7 +608,8 @@ impl Minibatch {
 #[derive(Default)]
 struct EnvStep {
     raw_obs: [f32; OBS_DIM],
-    obs: [f32; OBS_DIM],
+    actor_obs: Vec<f32>,
+    critic_obs: Vec<f32>,
     action: [f32; ACT_DIM],
     log_prob: f32,
     value: f32,
@@ -526,13 +628,19 @@ struct EnvRollout {
 }
 
 impl RolloutBuffer {
+    /// Rows in the rollout (steps × envs).
+    pub fn rows(&self) -> usize {
+        self.log_probs.len()
+    }
+
     /// The environments' rollouts of `t_len` steps, step-major.
     fn step_major(per_env: &[EnvRollout], t_len: usize) -> Self {
         let n = per_env.len();
         let rows = || (0..t_len).flat_map(|t| per_env.iter().map(move |e| &e.steps[t]));
         RolloutBuffer {
             envs: n,
-            obs: rows().flat_map(|s| s.obs).collect(),
+            actor_obs: rows().flat_map(|s| s.actor_obs.iter().copied()).collect(),
+            critic_obs: rows().flat_map(|s| s.critic_obs.iter().copied()).collect(),
             raw_obs: rows().flat_map(|s| s.raw_obs).collect(),
             actions: rows().flat_map(|s| s.action).collect(),
             log_probs: rows().map(|s| s.log_prob).collect(),
@@ -592,7 +700,8 @@ mod tests {
         let (gamma, clip) = (t.cfg.ppo.gamma, t.cfg.ppo.obs_clip);
         let buf = RolloutBuffer {
             envs: 2,
-            obs: vec![],
+            actor_obs: vec![],
+            critic_obs: vec![],
             raw_obs: vec![],
             actions: vec![],
             log_probs: vec![0.0; 2],

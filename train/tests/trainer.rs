@@ -34,7 +34,11 @@ fn trainer(ppo: PpoConfig, preset: Preset, threads: usize, seed: u64) -> Trainer
 }
 
 fn final_weights(threads: usize) -> Vec<u32> {
-    let mut t = trainer(small(), Preset::Robust, threads, 7);
+    final_weights_of(small(), threads)
+}
+
+fn final_weights_of(ppo: PpoConfig, threads: usize) -> Vec<u32> {
+    let mut t = trainer(ppo, Preset::Robust, threads, 7);
     while t.update < t.num_updates() {
         t.iterate().unwrap();
     }
@@ -59,6 +63,34 @@ fn same_seed_and_envs_give_the_same_weights_whatever_the_thread_count() {
         .flat_map(|(_, d)| d.iter().map(|x| x.to_bits()))
         .collect();
     assert_ne!(a, init, "training must change the weights");
+}
+
+/// Minibatch shards run on the learner's threads; the gradient is their sum
+/// in shard order, so the weights do not depend on the thread count, and
+/// the shards' sum is the minibatch's gradient up to rounding.
+#[test]
+fn sharded_minibatches_give_the_same_weights_whatever_the_thread_count() {
+    let sharded = |shards: usize, updates: u64| PpoConfig {
+        learner_shards: shards,
+        actor_inputs: cat_train::config::ActorInputs::Onboard,
+        total_steps: updates * 2 * 64,
+        ..small()
+    };
+    // Three shards of a 32-row minibatch: 11, 11 and 10 rows.
+    let (a, b) = (
+        final_weights_of(sharded(3, 4), 1),
+        final_weights_of(sharded(3, 4), 2),
+    );
+    assert_eq!(a, b);
+    let one = final_weights_of(sharded(1, 1), 1);
+    let three = final_weights_of(sharded(3, 1), 1);
+    assert_ne!(one, three, "a different rounding");
+    let worst = one
+        .iter()
+        .zip(&three)
+        .map(|(x, y)| (f32::from_bits(*x) - f32::from_bits(*y)).abs())
+        .fold(0f32, f32::max);
+    assert!(worst < 1e-5, "one update apart by {worst:e}");
 }
 
 #[test]
@@ -133,9 +165,10 @@ fn mean_action_after(bound_coef: f64, bias: f32, updates: usize) -> Vec<f32> {
     let p = t.policy().unwrap();
     let now = t.env_config_now();
     let r = t.collect(&now).unwrap();
-    let rows = r.obs.len() / cat_env::OBS_DIM;
+    let width = p.actor_in.len();
+    let rows = r.actor_obs.len() / width;
     let mut mean = vec![0.0; 5];
-    for z in r.obs.chunks_exact(cat_env::OBS_DIM) {
+    for z in r.actor_obs.chunks_exact(width) {
         for (m, a) in mean.iter_mut().zip(p.actor.forward(z)) {
             *m += a / rows as f32;
         }
