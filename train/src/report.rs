@@ -122,7 +122,7 @@ pub fn write_report(
     }
     let _ = writeln!(
         s,
-        "\n## {robust_episodes} releases of the `robust` preset (roll 180 ± 45°, pitch ± 20°, spin ≤ 1 rad/s, drop 1.2–3 m, masses ± 10 %)\n"
+        "\n## {robust_episodes} releases of the `robust` preset (roll 180 ± 45°, pitch ± 20°, spin ≤ 1 rad/s, drop 1.2–3 m, masses ± 10 %, servo limits ± 15 %, the sensor errors and latency of docs/model.md)\n"
     );
     let _ = writeln!(s, "| policy | success (10°) | landing-ready | tilt F mean / p95 / worst (°) | tilt B mean / p95 (°) | mean E (J) |");
     let _ = writeln!(s, "|---|---|---|---|---|---|");
