@@ -23,6 +23,27 @@ pub struct RandomizationError {
     pub bound: &'static str,
 }
 
+/// Uniform in [−a, a]; 0 (and nothing drawn) when `a` is 0.
+pub(crate) fn uniform_within(a: f64, rng: &mut ChaCha8Rng) -> f64 {
+    if a > 0.0 {
+        rng.random_range(-a..=a)
+    } else {
+        0.0
+    }
+}
+
+/// A direction uniform on the sphere: a point drawn uniformly in the unit
+/// ball (rejection from the cube), normalised.
+pub(crate) fn random_axis(rng: &mut ChaCha8Rng) -> Vector3<f64> {
+    loop {
+        let v = Vector3::from_fn(|_, _| rng.random_range(-1.0..=1.0));
+        let n = v.norm();
+        if n > 1e-3 && n <= 1.0 {
+            break v / n;
+        }
+    }
+}
+
 /// A named release preset: the model's exact drop, or randomised releases.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
@@ -191,28 +212,14 @@ impl Randomization {
         for v in model.servos.accel_limit_rad_s2.iter_mut() {
             spread(v, r.servo_accel_spread, rng);
         }
-        let uniform = |a: f64, rng: &mut ChaCha8Rng| {
-            if a > 0.0 {
-                rng.random_range(-a..=a)
-            } else {
-                0.0
-            }
-        };
-        let roll = std::f64::consts::PI + uniform(r.roll_deg, rng).to_radians();
-        let pitch = uniform(r.pitch_deg, rng).to_radians();
+        let roll = std::f64::consts::PI + uniform_within(r.roll_deg, rng).to_radians();
+        let pitch = uniform_within(r.pitch_deg, rng).to_radians();
         let mut release = Release::paper();
         release.attitude = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), pitch)
             * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), roll);
         if r.spin_rad_s > 0.0 {
             // Uniform direction, uniform magnitude.
-            let d = loop {
-                let v = Vector3::from_fn(|_, _| rng.random_range(-1.0..=1.0));
-                let n = v.norm();
-                if n > 1e-3 && n <= 1.0 {
-                    break v / n;
-                }
-            };
-            release.spin_rad_s = d * rng.random_range(0.0..=r.spin_rad_s);
+            release.spin_rad_s = random_axis(rng) * rng.random_range(0.0..=r.spin_rad_s);
         }
         let [h0, h1] = r.drop_height_m;
         release.com_height_m = if h1 > h0 {

@@ -29,6 +29,7 @@
 
 use crate::dynamics::{MassProperties, ShapeFrame, ShapeMotion, FRONT};
 use crate::model::RobotModel;
+use crate::release::{random_axis, uniform_within};
 use crate::spaces::ObservedState;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
@@ -133,24 +134,13 @@ impl SensorErrors {
         if self.is_exact() {
             return SensorDraw::EXACT;
         }
-        let sym = |a: f64, rng: &mut ChaCha8Rng| match a > 0.0 {
-            true => rng.random_range(-a..=a),
-            false => 0.0,
-        };
-        let gyro_bias_rad_s = Vector3::from_fn(|_, _| sym(self.gyro_bias_rad_s, rng));
-        let axis = loop {
-            let v = Vector3::from_fn(|_, _| rng.random_range(-1.0..=1.0));
-            let n = v.norm();
-            if n > 1e-3 && n <= 1.0 {
-                break v / n;
-            }
-        };
-        let attitude_error = axis * rng.random_range(0.0..=self.attitude_error_rad);
+        let gyro_bias_rad_s = Vector3::from_fn(|_, _| uniform_within(self.gyro_bias_rad_s, rng));
+        let attitude_error = random_axis(rng) * rng.random_range(0.0..=self.attitude_error_rad);
         SensorDraw {
             gyro_bias_rad_s,
             attitude_error,
             latency_periods: rng.random_range(0.0..=self.latency_periods),
-            range_error_m: sym(self.range_error_m, rng),
+            range_error_m: uniform_within(self.range_error_m, rng),
             noise_seed: rng.random(),
             gyro_noise_rad_s: self.gyro_noise_rad_s,
             encoder_quantum_rad: self.encoder_quantum_rad,
