@@ -25,7 +25,7 @@ use crate::dynamics::{BACK, BODY_NAMES, FORE_LEGS, FRONT, HIND_LEGS};
 use crate::flight::Flight;
 use crate::rapier_robot::{RapierRobot, RapierRobotConfig, RAPIER_FRAME_S};
 use crate::servo::JointState;
-use crate::spaces::{pack_observation, ObservedState, OBS_DIM};
+use crate::spaces::ObservedState;
 use nalgebra::{Matrix5, Vector3, Vector5};
 use serde::{Deserialize, Serialize};
 
@@ -379,14 +379,9 @@ impl Landing {
         Ok(())
     }
 
-    /// The observation of [`crate::spaces::OBS_NAMES`] now, exact (the
-    /// height estimate at 0); `touchdown_s` is the flight's time of
-    /// touch-down (the clock goes on from it).
-    pub fn observation(&self, touchdown_s: f64) -> [f32; OBS_DIM] {
-        pack_observation(&self.observed_state(touchdown_s))
-    }
-
-    /// The true state that observations are made of (the height estimate at 0).
+    /// The true state that observations are made of, now (the sensors set
+    /// the estimates: [`crate::sensors::Sensors::measure`]); `touchdown_s`
+    /// is the flight's time of touch-down (the clock goes on from it).
     pub fn observed_state(&self, touchdown_s: f64) -> ObservedState {
         let r = &self.robot;
         let down = Vector3::new(0.0, 0.0, -1.0);
