@@ -397,7 +397,6 @@ impl LearnedPolicy {
             message,
         };
         meta.check().map_err(corrupt)?;
-        let (actor_in, critic_in) = meta.inputs().map_err(corrupt)?;
         let mlp = |prefix: &str, inputs: usize, out: usize| -> Result<Mlp, CheckpointError> {
             let mut w = vec![inputs];
             w.extend(&meta.hidden);
@@ -426,8 +425,8 @@ impl LearnedPolicy {
                 .collect::<Result<Vec<_>, _>>()?;
             Ok(Mlp { layers })
         };
-        let actor = mlp("actor", actor_in.len(), meta.act_dim)?;
-        let critic = mlp("critic", critic_in.len(), 1)?;
+        let actor = mlp("actor", meta.actor_input_names().len(), meta.act_dim)?;
+        let critic = mlp("critic", meta.critic_input_names().len(), 1)?;
         let log_std = match tensors.get("actor.log_std") {
             Some((s, d)) if *s == vec![meta.act_dim] => d.clone(),
             _ => return Err(corrupt("missing or misshapen actor.log_std".into())),
@@ -437,6 +436,31 @@ impl LearnedPolicy {
             .all(|(_, d)| d.iter().all(|x| x.is_finite()));
         if !all_finite {
             return Err(corrupt("non-finite weights".into()));
+        }
+        Self::new(meta, actor, log_std, critic).map_err(corrupt)
+    }
+
+    /// A policy of `meta` with these networks, its inputs resolved from the
+    /// meta's names; networks whose first layer does not take those inputs
+    /// are refused.
+    pub fn new(
+        meta: CheckpointMeta,
+        actor: Mlp,
+        log_std: Vec<f32>,
+        critic: Mlp,
+    ) -> Result<Self, String> {
+        let (actor_in, critic_in) = meta.inputs()?;
+        for (name, mlp, inputs) in [
+            ("actor", &actor, &actor_in),
+            ("critic", &critic, &critic_in),
+        ] {
+            let width = mlp.layers.first().map_or(0, |l| l.inputs);
+            if width != inputs.len() {
+                return Err(format!(
+                    "{name}: its first layer takes {width} inputs, its inputs are {}",
+                    inputs.len()
+                ));
+            }
         }
         Ok(LearnedPolicy {
             meta,
@@ -639,23 +663,21 @@ mod tests {
             global_step: 300,
             trainer_state: serde_json::json!({}),
         };
-        let (actor_in, critic_in) = meta.inputs().unwrap();
-        LearnedPolicy {
+        LearnedPolicy::new(
             meta,
-            actor_in,
-            critic_in,
-            actor: Mlp {
+            Mlp {
                 layers: vec![
                     dense(OBS_DIM, 8, 1.0),
                     dense(8, 8, -1.0),
                     dense(8, ACT_DIM, 0.5),
                 ],
             },
-            log_std: vec![-0.5; ACT_DIM],
-            critic: Mlp {
+            vec![-0.5; ACT_DIM],
+            Mlp {
                 layers: vec![dense(OBS_DIM, 8, 0.3), dense(8, 8, 1.0), dense(8, 1, 1.0)],
             },
-        }
+        )
+        .unwrap()
     }
 
     #[test]

@@ -51,15 +51,7 @@ fn checkpoint(dir: &Path, preset: Preset) {
         global_step: 1,
         trainer_state: serde_json::json!({}),
     };
-    let (actor_in, critic_in) = meta.inputs().unwrap();
-    let p = LearnedPolicy {
-        meta,
-        actor_in,
-        critic_in,
-        actor: mlp(ACT_DIM),
-        log_std: vec![-1.0; ACT_DIM],
-        critic: mlp(1),
-    };
+    let p = LearnedPolicy::new(meta, mlp(ACT_DIM), vec![-1.0; ACT_DIM], mlp(1)).unwrap();
     write_checkpoint_dir(dir, &p, &[]).unwrap();
 }
 
