@@ -538,6 +538,7 @@ impl CatEnv {
             tilt_front_deg: tf,
             tilt_back_deg: tb,
             joints_rad: self.flight.joint_angles(),
+            joint_rates_rad_s: self.flight.joint_rates(),
             feet_first: matches!(first, Some(FORE_LEGS) | Some(HIND_LEGS)),
         }
     }

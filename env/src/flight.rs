@@ -192,6 +192,11 @@ pub struct FlightSummary {
     pub max_angular_momentum: f64,
     pub t_end_s: f64,
     pub joints_rad: [f64; 5],
+    /// Joint rates at the end (q2, q3, q5, q7, q9), rad/s, joint side.
+    pub joint_rates_rad_s: [f64; 5],
+    /// Kinetic energy in the centre-of-mass frame at the end, J: what the
+    /// servos must absorb after touch-down besides the fall.
+    pub internal_kinetic_energy_j: f64,
     pub front_quat_wxyz: [f64; 4],
     pub touchdown: Option<TouchDown>,
     /// Legs within 10° of extended and waist within 10° of straight.
@@ -791,6 +796,8 @@ impl Flight {
             max_angular_momentum: self.max_l,
             t_end_s: self.time,
             joints_rad: joints,
+            joint_rates_rad_s: self.joint_rates(),
+            internal_kinetic_energy_j: self.kinetic_energy(),
             front_quat_wxyz: quat_wxyz(&self.body_rotation(FRONT)),
             touchdown: self.touchdown,
             landing_ready: landing_ready(&joints),

@@ -6,9 +6,19 @@
 //! the back), `precise × ½(sharp(tilt_F) + sharp(tilt_B))` with
 //! `sharp(t) = exp(−max(t − tolerance, 0)/scale)` for the last degrees (the
 //! mean of the halves: each half earns its own share), `ready × readiness` (1 when legs and waist are within 10° of
-//! landing shape, falling linearly to 0 at 180° beyond), `feet_first` when a leg touches first,
+//! landing shape, falling linearly to 0 at 180° beyond), `still × stillness`
+//! (1 with every servo stopped, `s/(s + Σ|q̇|)` otherwise), `feet_first` when a leg touches first,
 //! and `success` when the model's success holds. A truncated episode (no
 //! landing before the time limit) gets no terminal term.
+//!
+//! **Why a still touch-down, not the landing in the loop.** The landing in
+//! rapier costs about 56 ms per second simulated against 0.1 ms for a whole
+//! flight, so a 600k-step run would spend some 18 min of its 60 s landing.
+//! The touch-down state carries the outcome instead: a servo still turning at
+//! touch-down is forced back by the impact, and the robot tumbles
+//! (`examples/touchdown_envelope.rs`, `docs/landing.md`). Upright and still is
+//! what the held servos can stand on; the landing study says where that is
+//! enough and where it is not.
 
 use crate::metrics::LANDING_READY_DEG;
 
@@ -33,6 +43,17 @@ pub struct RewardConfig {
     /// Landing-ready shape (legs extended, waist straight). 10: extending retracted legs pays
     /// for its work many times over, so energy pressure never trades it away.
     pub ready: f64,
+    /// Servos stopped at touch-down. 10: as much as the landing-ready shape,
+    /// since a servo still turning is forced back by the impact and the
+    /// robot tumbles (`docs/landing.md`). 0 turns it off, as before it.
+    #[serde(default)]
+    pub still: f64,
+    /// Summed servo rate at which the still term is half, rad/s (joint side).
+    /// 1 rad/s: the counter-twist of the old default policy (12.4 rad/s at
+    /// touch-down) earns 7 % of it, so the pull reaches that far, and the
+    /// last fraction of a rad/s still counts.
+    #[serde(default = "default_still_scale")]
+    pub still_scale_rad_s: f64,
     /// A leg is the first body to touch. 1: a tie-breaker toward feet-first landings.
     pub feet_first: f64,
     /// docs/model.md success (both tilts ≤ `success_tilt_deg`, landing-ready). 20: more than any
@@ -51,6 +72,10 @@ fn default_on_feet() -> f64 {
     20.0
 }
 
+fn default_still_scale() -> f64 {
+    1.0
+}
+
 impl Default for RewardConfig {
     fn default() -> Self {
         RewardConfig {
@@ -60,6 +85,8 @@ impl Default for RewardConfig {
             precise_scale_deg: 2.0,
             precise_tolerance_deg: 0.0,
             ready: 10.0,
+            still: 10.0,
+            still_scale_rad_s: default_still_scale(),
             feet_first: 1.0,
             success: 20.0,
             success_tilt_deg: 10.0,
@@ -75,6 +102,8 @@ pub struct TouchDownPose {
     pub tilt_back_deg: f64,
     /// q2, q3, q5, q7, q9 at touch-down, rad.
     pub joints_rad: [f64; 5],
+    /// Their rates at touch-down, rad/s (joint side).
+    pub joint_rates_rad_s: [f64; 5],
     pub feet_first: bool,
 }
 
@@ -95,6 +124,14 @@ impl RewardConfig {
         (1.0 - excess / 180.0).max(0.0)
     }
 
+    /// How still the servos are: 1 when stopped, `s/(s + Σ|q̇|)` otherwise
+    /// (`s` = `still_scale_rad_s`). Never flat, so a fast servo still feels
+    /// the pull.
+    pub fn stillness(&self, joint_rates_rad_s: &[f64; 5]) -> f64 {
+        let sum: f64 = joint_rates_rad_s.iter().map(|q| q.abs()).sum();
+        self.still_scale_rad_s / (self.still_scale_rad_s + sum)
+    }
+
     /// Whether a landing is the model's success at `success_tilt_deg`.
     pub fn is_success(&self, l: &TouchDownPose) -> bool {
         l.tilt_front_deg <= self.success_tilt_deg
@@ -112,6 +149,7 @@ impl RewardConfig {
         self.upright * cos
             + self.precise * sharp
             + self.ready * Self::readiness(&l.joints_rad)
+            + self.still * self.stillness(&l.joint_rates_rad_s)
             + if l.feet_first { self.feet_first } else { 0.0 }
             + if self.is_success(l) {
                 self.success
@@ -136,6 +174,7 @@ mod tests {
             } else {
                 [1.2, 1.2, 0.0, 1.0, 0.0]
             },
+            joint_rates_rad_s: [0.0; 5],
             feet_first: tilt < 45.0,
         };
         let total = |l: &TouchDownPose, e: f64| r.terminal(l) + r.energy_cost(e);
@@ -153,6 +192,7 @@ mod tests {
             tilt_front_deg: 0.1,
             tilt_back_deg: 45.0,
             joints_rad: [0.0; 5],
+            joint_rates_rad_s: [0.0; 5],
             feet_first: true,
         };
         assert!(total(&landing(1.0, true), 6.0) > r.terminal(&tipped) + r.energy_cost(0.5));
@@ -163,6 +203,7 @@ mod tests {
         let r = RewardConfig {
             upright: 0.0,
             ready: 0.0,
+            still: 0.0,
             feet_first: 0.0,
             success: 0.0,
             ..RewardConfig::default()
@@ -171,6 +212,7 @@ mod tests {
             tilt_front_deg: tf,
             tilt_back_deg: tb,
             joints_rad: [0.0; 5],
+            joint_rates_rad_s: [0.0; 5],
             feet_first: false,
         };
         let sharp = |t: f64| (-t / r.precise_scale_deg).exp();
@@ -181,5 +223,32 @@ mod tests {
         // Swapping the halves changes nothing; both perfect earn it all.
         assert_eq!(r.terminal(&pose(3.0, 1.0)), r.terminal(&pose(1.0, 3.0)));
         assert!((r.terminal(&pose(0.0, 0.0)) - r.precise).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_still_touch_down_beats_a_turning_one_and_the_pull_reaches_fast_servos() {
+        let r = RewardConfig::default();
+        let pose = |rates: [f64; 5]| TouchDownPose {
+            tilt_front_deg: 0.5,
+            tilt_back_deg: 0.5,
+            joints_rad: [0.0; 5],
+            joint_rates_rad_s: rates,
+            feet_first: true,
+        };
+        let still = r.terminal(&pose([0.0; 5]));
+        let slow = r.terminal(&pose([0.0, 0.0, 0.5, 0.0, -0.5]));
+        let fast = r.terminal(&pose([0.0, 0.0, 0.7, 0.0, -12.4]));
+        let faster = r.terminal(&pose([0.0, 0.0, 0.7, 0.0, -14.0]));
+        // Stopped earns the whole term; one rad/s in all, half of it.
+        assert!(
+            (still - slow - 0.5 * r.still).abs() < 1e-12,
+            "{still} {slow}"
+        );
+        assert!(slow > fast && fast > faster);
+        // The sign of a rate does not matter.
+        assert_eq!(slow, r.terminal(&pose([0.0, 0.0, -0.5, 0.0, 0.5])));
+        // Off, the rates change nothing.
+        let off = RewardConfig { still: 0.0, ..r };
+        assert_eq!(off.terminal(&pose([0.0; 5])), off.terminal(&pose([9.0; 5])));
     }
 }

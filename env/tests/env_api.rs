@@ -430,3 +430,50 @@ fn the_angular_momentum_observation_is_the_release_momentum_seen_from_the_front_
         assert!(in_flight > 10 && on_ground > 0, "{in_flight} {on_ground}");
     }
 }
+
+#[test]
+fn the_still_term_is_paid_on_the_servo_rates_at_touch_down() {
+    // Only the still term, and a release 0.3 m up: a robot whose servos are
+    // stopped at touch-down earns all of it, one still turning the share its
+    // rates at touch-down give, whatever its tilt.
+    use cat_env::{Release, RewardConfig, RobotModel};
+    let reward = RewardConfig {
+        energy_per_j: 0.0,
+        upright: 0.0,
+        precise: 0.0,
+        ready: 0.0,
+        feet_first: 0.0,
+        success: 0.0,
+        ..RewardConfig::default()
+    };
+    let cfg = EnvConfig {
+        reward,
+        action_mode: ActionMode::ServoRates,
+        ..EnvConfig::default()
+    };
+    let release = Release {
+        com_height_m: 0.3,
+        ..Release::paper()
+    };
+    let episode = |action: [f32; ACT_DIM]| {
+        let mut env = CatEnv::new(cfg).unwrap();
+        env.reset_to(&RobotModel::paper(), &release).unwrap();
+        let mut ret = 0.0;
+        loop {
+            let s = env.step(&action).unwrap();
+            ret += s.reward;
+            if s.terminated {
+                return (ret, env.flight().joint_rates());
+            }
+            assert!(!s.truncated);
+        }
+    };
+    let (still, rates) = episode([0.0; ACT_DIM]);
+    assert_eq!(rates, [0.0; 5]);
+    assert!((still - reward.still).abs() < 1e-12, "{still}");
+    let (turning, rates) = episode([0.0, 0.0, 3.0, 0.0, -3.0]);
+    let sum: f64 = rates.iter().map(|q| q.abs()).sum();
+    assert!(sum > 1.0, "the twist pair turns at touch-down: {rates:?}");
+    let want = reward.still * reward.still_scale_rad_s / (reward.still_scale_rad_s + sum);
+    assert!((turning - want).abs() < 1e-12, "{turning} vs {want}");
+}

@@ -20,6 +20,10 @@ pub struct EvalReport {
     pub t_end_s: f64,
     /// q2, q3, q5, q7, q9 at the end, rad.
     pub joints_rad: [f64; 5],
+    /// Joint rates at the end, rad/s (joint side).
+    pub joint_rates_rad_s: [f64; 5],
+    /// Kinetic energy in the centre-of-mass frame at the end, J.
+    pub internal_kinetic_energy_j: f64,
     /// Orientation of body F in the world at the end (w, x, y, z), w ≥ 0.
     pub front_quat_wxyz: [f64; 4],
     /// Whether the flight ended at touch-down (false: free fall to a set time).
@@ -44,6 +48,8 @@ impl From<&FlightSummary> for EvalReport {
             max_angular_momentum: s.max_angular_momentum,
             t_end_s: s.t_end_s,
             joints_rad: s.joints_rad,
+            joint_rates_rad_s: s.joint_rates_rad_s,
+            internal_kinetic_energy_j: s.internal_kinetic_energy_j,
             front_quat_wxyz: s.front_quat_wxyz,
             touched_down: s.touchdown.is_some(),
             first_contact: s.touchdown.map(|t| BODY_NAMES[t.body]),
@@ -85,6 +91,18 @@ impl EvalReport {
                 "{:.2} {:.2} {:.2} {:.2} {:.2} deg",
                 j[0], j[1], j[2], j[3], j[4]
             ),
+        );
+        let r = self.joint_rates_rad_s;
+        row(
+            "joint rates",
+            format!(
+                "{:.3} {:.3} {:.3} {:.3} {:.3} rad/s",
+                r[0], r[1], r[2], r[3], r[4]
+            ),
+        );
+        row(
+            "internal KE",
+            format!("{:.4} J", self.internal_kinetic_energy_j),
         );
         row("landing-ready", self.landing_ready.to_string());
         row("success (10 deg)", self.success.to_string());

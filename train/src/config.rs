@@ -452,6 +452,12 @@ impl RunConfig {
             "in (0, 180] degrees",
         )?;
         check(
+            "still-weight",
+            r.still,
+            r.still >= 0.0 && r.still.is_finite(),
+            ">= 0 and finite",
+        )?;
+        check(
             "precise-tolerance",
             r.precise_tolerance_deg,
             (0.0..=180.0).contains(&r.precise_tolerance_deg),
@@ -499,8 +505,13 @@ impl RunConfig {
         RunConfig {
             preset: Preset::Robust,
             // Some credit out to 30° of tilt, where most robust landings start.
+            // No still term: on seed 1 it took the flight's success from
+            // 70.6 % to 52.9 % and raised the landings on their feet only
+            // from 7.0 % to 9.2 % at 2 N m, since a still robot tilted in
+            // roll falls anyway (docs/landing.md, Training for the landing).
             reward: RewardConfig {
                 precise_scale_deg: 10.0,
+                still: 0.0,
                 ..base.reward
             },
             // Rollouts of 4096 steps: the gradient must average over many releases.

@@ -33,7 +33,8 @@ struct Cli {
     /// `robust` also brings its recipe (`RunConfig::robust`): the defaults of
     /// --envs, --total-steps, --learning-rate, --update-epochs,
     /// --energy-weight-start, --energy-weight-end, --bound-coef,
-    /// --precise-scale and --hidden change; flags given on the command line win.
+    /// --precise-scale, --still-weight and --hidden change; flags given on the
+    /// command line win.
     #[arg(long, value_enum, default_value_t = Preset::Paper)]
     preset: Preset,
     /// Run folder (default: `runs/<timestamp>`).
@@ -60,6 +61,10 @@ struct Cli {
     /// Tilt scale of the reward's sharp attitude term, degrees.
     #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().precise_scale_deg)]
     precise_scale: f64,
+    /// Weight of the reward's still term, servos stopped at touch-down (the
+    /// `robust` recipe: 0; docs/landing.md says why).
+    #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().still)]
+    still_weight: f64,
     #[command(flatten)]
     train: TrainConfig,
 }
@@ -136,6 +141,9 @@ fn parse_cli() -> Result<(Cli, RunConfig, Option<u64>)> {
     }
     if given("precise_scale") {
         run.reward.precise_scale_deg = cli.precise_scale;
+    }
+    if given("still_weight") {
+        run.reward.still = cli.still_weight;
     }
     run.seed = cli.seed;
     if let Some(p) = &cli.model {

@@ -3,10 +3,14 @@
 //! releases; plots of the learned motion and the learning curve.
 
 use anyhow::Result;
+use cat_env::landing::LandingConfig;
 use cat_env::{ActionMode, EnvConfig, FlightSummary, Preset, ServoTable};
-use cat_policies::evaluate::{evaluate_many, run_episode, Episode, EvalStats, RunOptions};
+use cat_policies::evaluate::{
+    evaluate_many, run_episode, Episode, EvalStats, LandingStats, RunOptions,
+};
 use cat_policies::plot::{panels, Panel, Series};
 use cat_policies::{LearnedPolicy, PaperSchedule, Policy};
+use rayon::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -53,6 +57,46 @@ fn robust_row(name: &str, st: &EvalStats) -> String {
         st.tilt_back_deg.p95,
         st.energy_j.mean
     )
+}
+
+/// The task's landing: rapier, the servos holding, this long after touch-down, s.
+pub const LANDING_TIME_S: f64 = 1.0;
+
+/// The stall torques every landing result is given at, N m at the servo
+/// shaft (docs/landing.md, The servos).
+pub const STALL_TORQUES_NM: [f64; 2] = [1.0, 2.0];
+
+/// Robust releases the report lands the learned policy on (the first of its
+/// robust evaluation's): a landing costs about 56 ms, a flight 0.1 ms.
+pub const ROBUST_LANDINGS: usize = 200;
+
+/// `base` with the task's rapier landing at `stall_torque_nm`.
+pub fn with_landing(base: &EnvConfig, stall_torque_nm: f64) -> EnvConfig {
+    EnvConfig {
+        landing: Some(LandingConfig {
+            duration_s: LANDING_TIME_S,
+            stall_torque_nm,
+            ..LandingConfig::default()
+        }),
+        ..*base
+    }
+}
+
+fn landing_row(name: &str, stall_nm: f64, ep: &Episode) -> String {
+    let e_flight = ep.summary.energy.total_j();
+    match ep.landing() {
+        Some(l) => format!(
+            "| {name} | {stall_nm} | {} | {} | {:.1} / {:.1} | {:.3} | {:.3} | {:.3} |",
+            if l.on_feet { "**yes**" } else { "no" },
+            if l.at_rest { "yes" } else { "no" },
+            l.rest_tilt_front_deg,
+            l.rest_tilt_back_deg,
+            e_flight,
+            l.energy_after_touchdown_j,
+            e_flight + l.energy_after_touchdown_j
+        ),
+        None => format!("| {name} | {stall_nm} | no touch-down | | | {e_flight:.3} | | |"),
+    }
 }
 
 /// Evaluate, write `report.md` and the plots into `dir`, and return the report.
@@ -103,6 +147,38 @@ pub fn write_report(
             .map(|s| EvalStats::of(&s))
         })
         .collect::<Result<_>>()?;
+    // The landings: every entry on the exact drop; the learned policy on
+    // robust releases too when it was trained for them.
+    // (In parallel: a landing costs some 56 ms.)
+    let landed: Vec<Vec<Episode>> = STALL_TORQUES_NM
+        .iter()
+        .map(|&nm| {
+            let cfg = with_landing(&paper_cfg, nm);
+            entries
+                .par_iter()
+                .map(|e| run_episode(e.policy.as_ref(), &cfg, 0, RunOptions::default()))
+                .collect::<Result<Vec<_>>>()
+        })
+        .collect::<Result<_>>()?;
+    let robust_landings: Vec<Option<LandingStats>> = match learned.meta.preset {
+        Preset::Robust => STALL_TORQUES_NM
+            .iter()
+            .map(|&nm| {
+                let n = ROBUST_LANDINGS.min(robust_episodes);
+                let eps = evaluate_many(
+                    learned,
+                    &with_landing(&robust_cfg, nm),
+                    n,
+                    2024,
+                    RunOptions::default(),
+                )?;
+                Ok(LandingStats::of(
+                    &eps.iter().map(|e| e.landing().copied()).collect::<Vec<_>>(),
+                ))
+            })
+            .collect::<Result<_>>()?,
+        Preset::Paper => Vec::new(),
+    };
 
     let mut s = String::new();
     let _ = writeln!(s, "# Training report\n");
@@ -128,6 +204,41 @@ pub fn write_report(
     let _ = writeln!(s, "|---|---|---|---|---|---|");
     for (e, st) in entries.iter().zip(&robust) {
         let _ = writeln!(s, "{}", robust_row(&e.name, st));
+    }
+    let _ = writeln!(
+        s,
+        "\n## Landing on its feet: rapier, servos holding, {LANDING_TIME_S} s after touch-down (the exact drop)\n"
+    );
+    let _ = writeln!(s, "| policy | stall torque (N m) | on its feet | at rest | rest tilts F / B (°) | E flight (J) | E landing (J) | E total (J) |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    for (k, e) in entries.iter().enumerate() {
+        for (nm, eps) in STALL_TORQUES_NM.iter().zip(&landed) {
+            let _ = writeln!(s, "{}", landing_row(&e.name, *nm, &eps[k]));
+        }
+    }
+    if !robust_landings.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nThe learned policy on the first {} of the robust releases above:\n",
+            ROBUST_LANDINGS.min(robust_episodes)
+        );
+        let _ = writeln!(s, "| stall torque (N m) | on its feet | at rest | still moving / on its back / on its side | E landing mean (J) |");
+        let _ = writeln!(s, "|---|---|---|---|---|");
+        for (nm, st) in STALL_TORQUES_NM.iter().zip(&robust_landings) {
+            if let Some(st) = st {
+                let f = st.failures;
+                let _ = writeln!(
+                    s,
+                    "| {nm} | {:.1} % | {:.1} % | {} / {} / {} | {:.3} |",
+                    100.0 * st.on_feet_rate,
+                    100.0 * st.at_rest_rate,
+                    f.still_moving,
+                    f.on_its_back,
+                    f.on_its_side,
+                    st.energy_after_touchdown_j.mean
+                );
+            }
+        }
     }
     // The targets, checked. An energy only counts for a policy that lands:
     // an untrained one is cheap because it does nothing.
@@ -170,6 +281,18 @@ pub fn write_report(
             100.0 * (l.energy.total_j() / e_o - 1.0)
         );
     }
+    let on_feet = |k: usize| match landed[k][0].landing() {
+        Some(l) if l.on_feet => "yes",
+        _ => "no",
+    };
+    let _ = writeln!(
+        s,
+        "- On its feet {LANDING_TIME_S} s after touch-down on the exact drop (the task): **{}** at {} N m, **{}** at {} N m.",
+        on_feet(0),
+        STALL_TORQUES_NM[0],
+        on_feet(1),
+        STALL_TORQUES_NM[1]
+    );
     let _ = writeln!(
         s,
         "- Robust success: learned {:.1} % against the paper's {:.1} %.",

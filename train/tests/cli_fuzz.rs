@@ -15,7 +15,7 @@ const VALUES: [&str; 7] = [
     "99999999999999999999",
 ];
 
-const FLAGS: [&str; 31] = [
+const FLAGS: [&str; 32] = [
     "envs",
     "threads",
     "seed",
@@ -23,6 +23,7 @@ const FLAGS: [&str; 31] = [
     "eval-episodes",
     "precise-tolerance",
     "precise-scale",
+    "still-weight",
     "total-steps",
     "num-steps",
     "learning-rate",

@@ -274,11 +274,13 @@ fn the_robust_preset_brings_its_recipe_and_the_command_line_still_wins() {
     assert_eq!(h["bound_coef"], 0.01);
     assert_eq!(h["update_epochs"], 5);
     assert_eq!(robust.trainer_state["reward"]["precise_scale_deg"], 10.0);
+    assert_eq!(robust.trainer_state["reward"]["still"], 0.0);
     // Given on the command line: kept.
     assert_eq!(h["total_steps"], 256);
     assert_eq!(robust.trainer_state["num_envs"], 2);
     let paper = run("paper", "p");
     assert_eq!(paper.hidden, [64, 64]);
+    assert_eq!(paper.trainer_state["reward"]["still"], 10.0);
     assert_eq!(
         paper.hyperparameters,
         serde_json::to_value(TrainConfig {
