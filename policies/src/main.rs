@@ -93,6 +93,10 @@ enum Command {
         /// Evaluate a learned policy's actor with int8 weights, as `export --format c-net-int8` writes it.
         #[arg(long)]
         int8: bool,
+        /// The preset's releases and servo spread without its sensor errors
+        /// and latency (as `train --exact-sensors` trains).
+        #[arg(long)]
+        exact_sensors: bool,
         /// With --episodes: write one row per episode to this CSV file.
         #[arg(long)]
         csv: Option<PathBuf>,
@@ -585,6 +589,7 @@ fn run(cli: Cli) -> Result<()> {
             seed,
             stochastic,
             int8,
+            exact_sensors,
             csv,
             histogram,
             json,
@@ -617,6 +622,9 @@ fn run(cli: Cli) -> Result<()> {
             let given_model = common.model()?;
             let (policy, meta) = parse_policy(&spec, int8, &given_model)?;
             let mut cfg = episode_config(&common, given_model, preset, meta.as_ref());
+            if exact_sensors {
+                cfg.randomization.sensors = cat_env::SensorErrors::NONE;
+            }
             let model = cfg.model;
             let actions = match stochastic {
                 true => Actions::Sampled,

@@ -431,6 +431,10 @@ pub struct RunConfig {
     /// With the same `envs`, the same final weights bit for bit.
     pub seed: u64,
     pub train: TrainConfig,
+    /// Train on exact sensors: the preset's releases and servo spread
+    /// without its sensor errors and latency (an ablation).
+    #[serde(default)]
+    pub exact_sensors: bool,
 }
 
 impl RunConfig {
@@ -475,6 +479,7 @@ impl RunConfig {
             envs: 2,
             seed: 1,
             train: TrainConfig::default(),
+            exact_sensors: false,
         }
     }
 
@@ -531,9 +536,13 @@ impl RunConfig {
 
     /// The environment config of the run's preset, before any curriculum.
     pub fn env_config(&self) -> EnvConfig {
-        EnvConfig {
+        let mut cfg = EnvConfig {
             reward: self.reward,
             ..EnvConfig::for_preset(self.preset, self.model, cat_env::ActionMode::Normalized)
+        };
+        if self.exact_sensors {
+            cfg.randomization.sensors = cat_env::SensorErrors::NONE;
         }
+        cfg
     }
 }

@@ -61,6 +61,11 @@ struct Cli {
     /// Tilt scale of the reward's sharp attitude term, degrees.
     #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().precise_scale_deg)]
     precise_scale: f64,
+    /// Train without the preset's sensor errors and latency, keeping its
+    /// releases and servo spread: an ablation (`eval --exact-sensors` flies
+    /// the same).
+    #[arg(long)]
+    exact_sensors: bool,
     /// Weight of the reward's still term, servos stopped at touch-down (the
     /// `robust` recipe: 0; docs/landing.md says why).
     #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().still)]
@@ -145,6 +150,7 @@ fn parse_cli() -> Result<(Cli, RunConfig, Option<u64>)> {
     if given("still_weight") {
         run.reward.still = cli.still_weight;
     }
+    run.exact_sensors = cli.exact_sensors;
     run.seed = cli.seed;
     if let Some(p) = &cli.model {
         run.model = RobotModel::load(p).with_context(|| format!("loading {}", p.display()))?;

@@ -191,6 +191,7 @@ impl Trainer {
                 "ret_acc": self.ret_acc,
                 "adam_step": self.adam.step,
                 "reward": self.env_cfg.reward,
+                "sensors": self.env_cfg.randomization.sensors,
             }),
         };
         Ok(LearnedPolicy::from_tensors(

@@ -124,6 +124,40 @@ fn a_checkpoint_resumes_with_its_optimiser_state() {
 }
 
 #[test]
+fn exact_sensors_train_without_the_sensor_errors_and_resume_so() {
+    use cat_env::SensorErrors;
+    for exact in [false, true] {
+        let dir = tempfile::tempdir().unwrap();
+        let run = RunConfig {
+            preset: Preset::Robust,
+            envs: 2,
+            exact_sensors: exact,
+            train: TrainConfig {
+                ppo: small(),
+                ..TrainConfig::default()
+            },
+            ..RunConfig::paper()
+        };
+        let mut t = Trainer::new(&run, 1).unwrap();
+        let want = if exact {
+            SensorErrors::NONE
+        } else {
+            SensorErrors::ROBUST
+        };
+        assert_eq!(t.env_config_now().randomization.sensors, want);
+        t.iterate().unwrap();
+        save_checkpoint(&t, dir.path()).unwrap();
+        let (r, _) = resume(&RunDir::open(dir.path()).unwrap(), 1, None).unwrap();
+        assert_eq!(
+            r.env_config_now().randomization.sensors,
+            want,
+            "exact: {exact}"
+        );
+        assert_eq!(r.policy().unwrap().tensors(), t.policy().unwrap().tensors());
+    }
+}
+
+#[test]
 fn resuming_from_a_folder_without_a_checkpoint_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let held = RunDir::open(dir.path()).unwrap();
