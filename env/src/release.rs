@@ -128,6 +128,15 @@ impl Randomization {
         sensors: SensorErrors::ROBUST,
     };
 
+    /// The same releases, masses and servo spread, with exact sensors and no
+    /// control latency (the ablation of the sensor errors).
+    pub fn without_sensor_errors(self) -> Randomization {
+        Randomization {
+            sensors: SensorErrors::NONE,
+            ..self
+        }
+    }
+
     /// The spread a fraction `s` of the way from `self` to `other`: every
     /// spread and both drop-height bounds linearly (for curricula that widen
     /// the releases from [`Randomization::PAPER`] to a preset). `s` is clamped

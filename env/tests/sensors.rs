@@ -201,3 +201,26 @@ fn the_momentum_estimate_errs_by_its_sources_with_the_robust_errors() {
 fn nalgebra_v(obs: &[f32; OBS_DIM], at: usize) -> cat_env::nalgebra::Vector3<f64> {
     cat_env::nalgebra::Vector3::new(obs[at] as f64, obs[at + 1] as f64, obs[at + 2] as f64)
 }
+
+/// The sensor ablation flies the very releases of the preset: the same seed
+/// gives the same robot and release, and only the observations differ.
+#[test]
+fn without_sensor_errors_keeps_the_releases_and_drops_the_errors() {
+    let robust = EnvConfig::for_preset(Preset::Robust, RobotModel::paper(), ActionMode::Normalized);
+    let exact = EnvConfig {
+        randomization: robust.randomization.without_sensor_errors(),
+        ..robust.clone()
+    };
+    assert_eq!(exact.randomization.sensors, SensorErrors::NONE);
+    let (mut a, mut b) = (CatEnv::new(robust).unwrap(), CatEnv::new(exact).unwrap());
+    for seed in 0..20 {
+        let ((obs_a, info_a), (obs_b, info_b)) =
+            (a.reset(Some(seed)).unwrap(), b.reset(Some(seed)).unwrap());
+        assert_eq!(info_a.release, info_b.release, "seed {seed}");
+        assert_eq!(info_a.model, info_b.model, "seed {seed}");
+        assert_ne!(
+            obs_a, obs_b,
+            "seed {seed}: the errors were on in one of them"
+        );
+    }
+}

@@ -623,7 +623,7 @@ fn run(cli: Cli) -> Result<()> {
             let (policy, meta) = parse_policy(&spec, int8, &given_model)?;
             let mut cfg = episode_config(&common, given_model, preset, meta.as_ref());
             if exact_sensors {
-                cfg.randomization.sensors = cat_env::SensorErrors::NONE;
+                cfg.randomization = cfg.randomization.without_sensor_errors();
             }
             let model = cfg.model;
             let actions = match stochastic {

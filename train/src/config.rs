@@ -541,7 +541,7 @@ impl RunConfig {
             ..EnvConfig::for_preset(self.preset, self.model, cat_env::ActionMode::Normalized)
         };
         if self.exact_sensors {
-            cfg.randomization.sensors = cat_env::SensorErrors::NONE;
+            cfg.randomization = cfg.randomization.without_sensor_errors();
         }
         cfg
     }

@@ -54,6 +54,8 @@ pub struct Trainer {
     pub global_step: u64,
     pub update: u64,
     pub seed: u64,
+    /// The run flies without the preset's sensor errors (`--exact-sensors`).
+    pub exact_sensors: bool,
     /// The learning phase's threads (the minibatch shards run on them).
     pub learner: rayon::ThreadPool,
 }
@@ -147,6 +149,7 @@ impl Trainer {
             global_step: 0,
             update: 0,
             seed: run.seed,
+            exact_sensors: run.exact_sensors,
             learner: rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()?,
@@ -191,6 +194,7 @@ impl Trainer {
                 "ret_acc": self.ret_acc,
                 "adam_step": self.adam.step,
                 "reward": self.env_cfg.reward,
+                "exact_sensors": self.exact_sensors,
                 "sensors": self.env_cfg.randomization.sensors,
             }),
         };

@@ -22,7 +22,6 @@ use crate::ppo::{Trainer, UpdateStats};
 use crate::tensorboard::EventWriter;
 use anyhow::{Context, Result};
 use cat_env::io::write_atomic;
-use cat_env::SensorErrors;
 use cat_policies::learned::{
     read_safetensors, resolve_checkpoint, safetensors_bytes, write_checkpoint_dir, NamedTensors,
 };
@@ -372,9 +371,9 @@ fn from_checkpoint(ck: &Path, threads: usize) -> Result<Trainer> {
     let seed: u64 = serde_json::from_value(get("seed")?.clone())?;
     let num_envs: usize = serde_json::from_value(get("num_envs")?.clone())?;
     let reward: cat_env::reward::RewardConfig = serde_json::from_value(get("reward")?.clone())?;
-    // A checkpoint without the record trained on the preset's sensors.
-    let exact_sensors = match st.get("sensors") {
-        Some(s) => serde_json::from_value::<SensorErrors>(s.clone())? == SensorErrors::NONE,
+    // A checkpoint without the flag trained on the preset's sensors.
+    let exact_sensors = match st.get("exact_sensors") {
+        Some(v) => serde_json::from_value(v.clone())?,
         None => false,
     };
     let run = RunConfig {
@@ -384,8 +383,7 @@ fn from_checkpoint(ck: &Path, threads: usize) -> Result<Trainer> {
         envs: num_envs,
         seed,
         train: cfg.clone(),
-        exact_sensors: exact_sensors
-            && policy.meta.preset.randomization().sensors != SensorErrors::NONE,
+        exact_sensors,
     };
     let mut t = Trainer::new(&run, threads)?;
     let tensors = read_safetensors(&ck.join("policy.safetensors"))?;
