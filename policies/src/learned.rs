@@ -98,8 +98,9 @@ pub struct Mlp {
     pub layers: Vec<Dense>,
 }
 
-/// Dot product in eight fixed lanes (vectorisable, and the same order every time).
-#[inline]
+/// Dot product in eight fixed lanes (vectorisable, and the same order every
+/// time: with or without AVX the sums are the same, bit for bit).
+#[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut acc = [0f32; 8];
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
@@ -124,6 +125,27 @@ pub fn tanh(x: f32) -> f32 {
 impl Mlp {
     /// Forward pass of one input.
     pub fn forward(&self, x: &[f32]) -> Vec<f32> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX, checked just above.
+            return unsafe { self.forward_avx(x) };
+        }
+        self.forward_portable(x)
+    }
+
+    /// The forward pass compiled for AVX: the eight lanes of [`dot`] in one
+    /// register instead of two, the same operations in the same order (no
+    /// FMA), so the same bits as [`Mlp::forward_portable`] (tested). The
+    /// host's forward passes were 13 % of a robust run (`perf`), and the
+    /// default x86-64 target has only SSE2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn forward_avx(&self, x: &[f32]) -> Vec<f32> {
+        self.forward_portable(x)
+    }
+
+    #[inline(always)]
+    fn forward_portable(&self, x: &[f32]) -> Vec<f32> {
         let mut cur = x.to_vec();
         let last = self.layers.len() - 1;
         for (k, l) in self.layers.iter().enumerate() {
@@ -631,6 +653,35 @@ pub fn write_checkpoint_dir(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The AVX forward pass is the portable one to the last bit, on widths
+    /// with and without a remainder after the eight lanes.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx_forward_pass_gives_the_portable_bits() {
+        if !std::arch::is_x86_feature_detected!("avx") {
+            return;
+        }
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut dense = |i: usize, o: usize| Dense {
+            weight: (0..i * o).map(|_| rng.random_range(-0.3..0.3)).collect(),
+            bias: (0..o).map(|_| rng.random_range(-0.1..0.1)).collect(),
+            inputs: i,
+            outputs: o,
+        };
+        let net = Mlp {
+            layers: vec![dense(27, 128), dense(128, 128), dense(128, 5)],
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        for _ in 0..200 {
+            let x: Vec<f32> = (0..27).map(|_| rng.random_range(-3.0..3.0)).collect();
+            let fast = unsafe { net.forward_avx(&x) };
+            let plain = net.forward_portable(&x);
+            let bits = |v: &[f32]| v.iter().map(|y| y.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&fast), bits(&plain));
+        }
+    }
 
     pub(crate) fn tiny_policy() -> LearnedPolicy {
         let dense = |i: usize, o: usize, s: f32| Dense {
