@@ -209,7 +209,7 @@ fn without_sensor_errors_keeps_the_releases_and_drops_the_errors() {
     let robust = EnvConfig::for_preset(Preset::Robust, RobotModel::paper(), ActionMode::Normalized);
     let exact = EnvConfig {
         randomization: robust.randomization.without_sensor_errors(),
-        ..robust.clone()
+        ..robust
     };
     assert_eq!(exact.randomization.sensors, SensorErrors::NONE);
     let (mut a, mut b) = (CatEnv::new(robust).unwrap(), CatEnv::new(exact).unwrap());
