@@ -4,11 +4,14 @@
 //! the robust recipe's (`ppo_robust`: 16 envs × 256 steps, 5 epochs of 4
 //! minibatches of 1024 in 2 shards, 128-wide), whose whole update sets the
 //! robust run's wall time. Environments and learner on 2 threads, candle's
-//! own matrix products on one.
+//! own matrix products on one, and the `train` binary's allocator.
 
 use cat_train::config::RunConfig;
 use cat_train::ppo::Trainer;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn ppo(c: &mut Criterion) {
     std::env::set_var("RAYON_NUM_THREADS", "1");

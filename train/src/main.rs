@@ -12,6 +12,13 @@ use clap::Parser;
 use std::path::PathBuf;
 use std::time::Instant;
 
+/// mimalloc keeps the learner's freed tensors for the next op. With glibc's
+/// allocator, candle's half-megabyte buffers went back to the kernel and came
+/// back as fresh zeroed pages at every op: 13 % of a robust run's CPU was the
+/// kernel's (docs/training.md, Speed). The weights are the same bit for bit.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[derive(Parser)]
 #[command(
     name = "train",
