@@ -99,7 +99,7 @@ pub struct Mlp {
 }
 
 /// Dot product in eight fixed lanes (vectorisable, and the same order every
-/// time: with or without AVX the sums are the same, bit for bit).
+/// time: [`dot_avx`] gives the same bits).
 #[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut acc = [0f32; 8];
@@ -133,19 +133,24 @@ impl Mlp {
         self.forward_portable(x)
     }
 
-    /// The forward pass compiled for AVX: the eight lanes of [`dot`] in one
-    /// register instead of two, the same operations in the same order (no
-    /// FMA), so the same bits as [`Mlp::forward_portable`] (tested). The
-    /// host's forward passes were 13 % of a robust run (`perf`), and the
-    /// default x86-64 target has only SSE2.
+    /// The forward pass with [`dot_avx`]: the eight lanes of [`dot`] in one
+    /// register, the same operations in the same order (no FMA), so the same
+    /// bits as [`Mlp::forward_portable`] (tested). The host's forward passes
+    /// were 13 % of a robust run (`perf`), and the default x86-64 target has
+    /// only SSE2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     unsafe fn forward_avx(&self, x: &[f32]) -> Vec<f32> {
-        self.forward_portable(x)
+        // SAFETY: this function runs only where the CPU has AVX.
+        self.forward_with(x, |a, b| unsafe { dot_avx(a, b) })
+    }
+
+    fn forward_portable(&self, x: &[f32]) -> Vec<f32> {
+        self.forward_with(x, dot)
     }
 
     #[inline(always)]
-    fn forward_portable(&self, x: &[f32]) -> Vec<f32> {
+    fn forward_with(&self, x: &[f32], dot: impl Fn(&[f32], &[f32]) -> f32) -> Vec<f32> {
         let mut cur = x.to_vec();
         let last = self.layers.len() - 1;
         for (k, l) in self.layers.iter().enumerate() {
@@ -161,6 +166,35 @@ impl Mlp {
         }
         cur
     }
+}
+
+/// [`dot`] in one AVX register: lane `l` sums `a[8i + l] b[8i + l]` over `i`
+/// in order, then the lanes and the tail as [`dot`] adds them.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn dot_avx(a: &[f32], b: &[f32]) -> f32 {
+    use std::arch::x86_64::{
+        _mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_setzero_ps, _mm256_storeu_ps,
+    };
+    let n = a.len().min(b.len());
+    let mut acc = _mm256_setzero_ps();
+    let mut i = 0;
+    while i + 8 <= n {
+        // SAFETY: i + 8 <= n, within both slices.
+        let (x, y) = unsafe {
+            (
+                _mm256_loadu_ps(a.as_ptr().add(i)),
+                _mm256_loadu_ps(b.as_ptr().add(i)),
+            )
+        };
+        acc = _mm256_add_ps(acc, _mm256_mul_ps(x, y));
+        i += 8;
+    }
+    let mut l = [0f32; 8];
+    // SAFETY: l has room for eight lanes.
+    unsafe { _mm256_storeu_ps(l.as_mut_ptr(), acc) };
+    let tail: f32 = a[i..n].iter().zip(&b[i..n]).map(|(x, y)| x * y).sum();
+    ((l[0] + l[1]) + (l[2] + l[3])) + ((l[4] + l[5]) + (l[6] + l[7])) + tail
 }
 
 /// One input of a network: which observation element, and its normalisation.
