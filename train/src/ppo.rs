@@ -195,7 +195,6 @@ impl Trainer {
                 "adam_step": self.adam.step,
                 "reward": self.env_cfg.reward,
                 "exact_sensors": self.exact_sensors,
-                "sensors": self.env_cfg.randomization.sensors,
             }),
         };
         Ok(LearnedPolicy::from_tensors(
