@@ -15,7 +15,8 @@ use std::time::Instant;
 /// mimalloc keeps the learner's freed tensors for the next op. With glibc's
 /// allocator, candle's half-megabyte buffers went back to the kernel and came
 /// back as fresh zeroed pages at every op: 13 % of a robust run's CPU was the
-/// kernel's (docs/training.md, Speed). The weights are the same bit for bit.
+/// kernel's (docs/training.md, A tenth of the time). The weights are the
+/// same bit for bit.
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
