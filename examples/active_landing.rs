@@ -88,15 +88,18 @@ fn miss(r: &LandingReport, mean_tilt_deg: f64) -> f64 {
     if r.on_feet {
         return 0.0;
     }
-    let torso_down = r.resting_on[FRONT] || r.resting_on[BACK];
-    1.0 + mean_tilt_deg.min(180.0) / 180.0
-        + 0.5 * f64::from(u8::from(torso_down))
-        + 0.5 * r.kinetic_energy_end_j.min(1.0)
+    let torso_down = if r.resting_on[FRONT] || r.resting_on[BACK] {
+        0.5
+    } else {
+        0.0
+    };
+    1.0 + mean_tilt_deg.min(180.0) / 180.0 + torso_down + 0.5 * r.kinetic_energy_end_j.min(1.0)
 }
 
 /// Why a landing is not on its feet, in a few words.
 fn outcome(r: &LandingReport) -> String {
     let worse = r.rest_tilt_front_deg.max(r.rest_tilt_back_deg);
+    let upright = worse <= LandingConfig::default().rest_tilt_deg;
     let state = match (
         r.on_feet,
         r.at_rest,
@@ -104,8 +107,8 @@ fn outcome(r: &LandingReport) -> String {
     ) {
         (true, _, _) => "on its feet",
         (false, false, _) => "still moving",
-        (false, true, true) if worse <= 30.0 => "upright on a torso half",
-        (false, true, _) if worse <= 30.0 => "upright",
+        (false, true, true) if upright => "upright on a torso half",
+        (false, true, _) if upright => "upright",
         (false, true, _) => "fallen",
     };
     format!(
@@ -156,18 +159,22 @@ fn main() {
                     break;
                 }
             }
-            let stands = |x: &[f64]| {
+            // Each table on every check setting, the first (16 substeps,
+            // friction 0.8) shown.
+            let checks = |x: &[f64]| -> Vec<LandingReport> {
                 CHECK_SETTINGS
                     .par_iter()
-                    .filter(|&&(n, mu)| land(&f, x, stall_nm, n, mu).0.on_feet)
-                    .count()
+                    .map(|&(n, mu)| land(&f, x, stall_nm, n, mu).0)
+                    .collect()
             };
-            let (r, _) = land(&f, &best, stall_nm, 16, 0.8);
+            let stands = |rs: &[LandingReport]| rs.iter().filter(|r| r.on_feet).count();
+            let (held, found) = (checks(&still), checks(&best));
+            let r = &found[0];
             println!(
                 "| {roll_deg}° | {stall_nm} N m | {} | {} | {} | {:.3} | {evals} |",
-                stands(&still),
-                stands(&best),
-                outcome(&r),
+                stands(&held),
+                stands(&found),
+                outcome(r),
                 r.energy_after_touchdown_j
             );
         }
