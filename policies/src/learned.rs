@@ -100,7 +100,7 @@ pub struct Mlp {
 
 /// Dot product in eight fixed lanes (vectorisable, and the same order every
 /// time: [`dot_avx`] gives the same bits).
-#[inline(always)]
+#[inline]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut acc = [0f32; 8];
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
