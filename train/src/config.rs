@@ -456,6 +456,18 @@ impl RunConfig {
             "in (0, 180] degrees",
         )?;
         check(
+            "precise-weight",
+            r.precise,
+            r.precise >= 0.0 && r.precise.is_finite(),
+            ">= 0 and finite",
+        )?;
+        check(
+            "success-tilt",
+            r.success_tilt_deg,
+            r.success_tilt_deg > 0.0 && r.success_tilt_deg <= 180.0,
+            "in (0, 180] degrees",
+        )?;
+        check(
             "still-weight",
             r.still,
             r.still >= 0.0 && r.still.is_finite(),

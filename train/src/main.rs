@@ -69,6 +69,13 @@ struct Cli {
     /// Tilt scale of the reward's sharp attitude term, degrees.
     #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().precise_scale_deg)]
     precise_scale: f64,
+    /// Weight of the reward's sharp attitude term.
+    #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().precise)]
+    precise_weight: f64,
+    /// Tilt bound of the reward's success bonus, degrees (the evaluation's
+    /// success stays the model's 10°): a tighter bound trains a margin.
+    #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().success_tilt_deg)]
+    success_tilt: f64,
     /// Train without the preset's sensor errors and latency, keeping its
     /// releases and servo spread: an ablation (`eval --exact-sensors` flies
     /// the same).
@@ -154,6 +161,12 @@ fn parse_cli() -> Result<(Cli, RunConfig, Option<u64>)> {
     }
     if given("precise_scale") {
         run.reward.precise_scale_deg = cli.precise_scale;
+    }
+    if given("precise_weight") {
+        run.reward.precise = cli.precise_weight;
+    }
+    if given("success_tilt") {
+        run.reward.success_tilt_deg = cli.success_tilt;
     }
     if given("still_weight") {
         run.reward.still = cli.still_weight;

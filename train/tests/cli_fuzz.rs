@@ -15,7 +15,7 @@ const VALUES: [&str; 7] = [
     "99999999999999999999",
 ];
 
-const FLAGS: [&str; 32] = [
+const FLAGS: [&str; 34] = [
     "envs",
     "threads",
     "seed",
@@ -23,6 +23,8 @@ const FLAGS: [&str; 32] = [
     "eval-episodes",
     "precise-tolerance",
     "precise-scale",
+    "precise-weight",
+    "success-tilt",
     "still-weight",
     "total-steps",
     "num-steps",
