@@ -134,12 +134,50 @@ pub fn line_chart(
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
             .label_font(("sans-serif", 15))
-            .position(SeriesLabelPosition::UpperLeft)
+            .position(legend_corner(series, ((x0, x1), (y0, y1))))
             .draw()?;
         root.present()?;
         Ok(())
     };
     draw().map_err(|e| anyhow::anyhow!("writing the plot {}: {e}", path.display()))
+}
+
+/// The corner of the chart whose box (the outer 45 % of the width, 35 % of
+/// the height) holds the fewest points, upper left on a tie: where the
+/// legend hides the least.
+fn legend_corner(series: &[Series], bounds: ((f64, f64), (f64, f64))) -> SeriesLabelPosition {
+    let ((x0, x1), (y0, y1)) = bounds;
+    let in_box = |x: f64, y: f64, left: bool, top: bool| {
+        let near_x = if left {
+            x <= x0 + 0.45 * (x1 - x0)
+        } else {
+            x >= x1 - 0.45 * (x1 - x0)
+        };
+        let near_y = if top {
+            y >= y1 - 0.35 * (y1 - y0)
+        } else {
+            y <= y0 + 0.35 * (y1 - y0)
+        };
+        near_x && near_y
+    };
+    let corners = [
+        (SeriesLabelPosition::UpperLeft, true, true),
+        (SeriesLabelPosition::UpperRight, false, true),
+        (SeriesLabelPosition::LowerRight, false, false),
+        (SeriesLabelPosition::LowerLeft, true, false),
+    ];
+    let count = |left: bool, top: bool| {
+        let pts = series.iter().flat_map(|s| s.points.iter());
+        pts.filter(|&&(x, y)| in_box(x, y, left, top)).count()
+    };
+    let mut best = (SeriesLabelPosition::UpperLeft, usize::MAX);
+    for (pos, left, top) in corners {
+        let n = count(left, top);
+        if n < best.1 {
+            best = (pos, n);
+        }
+    }
+    best.0
 }
 
 /// A heat map of `values[i][j]` at `(xs[i], ys[j])`, with each cell's value printed.

@@ -1,0 +1,88 @@
+//! Success against energy for every robust run that was evaluated on the
+//! usual 1000 unseen releases (`policies eval --preset robust --episodes 1000
+//! --seed 12345 --json`), beside the per-release oracle's tables. It reads
+//! the committed evaluations in `results/train_robust/` (`seeds/`, the
+//! recipe's five seeds; `ablation/`, the recipe before and one change each) and
+//! `results/robust_oracle.csv`, and draws
+//! `results/train_robust/frontier.png`.
+//!
+//! `cargo run --release --example robust_frontier`
+
+use anyhow::{Context, Result};
+use cat_policies::plot::{line_chart, Series};
+use std::path::Path;
+
+/// (mean E in J, success in %) of one `eval --json` file.
+fn point(path: &Path) -> Result<(f64, f64)> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text)?;
+    let e = v["energy_j"]["mean"].as_f64().context("no energy_j.mean")?;
+    let s = v["success_rate"].as_f64().context("no success_rate")?;
+    Ok((e, 100.0 * s))
+}
+
+/// The evaluations in `dir` whose run name (the file name before
+/// `.eval.json`) `keep` accepts.
+fn points(dir: &Path, keep: impl Fn(&str) -> bool) -> Result<Vec<(f64, f64)>> {
+    let mut names: Vec<_> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+        .filter(|n| n.strip_suffix(".eval.json").is_some_and(&keep))
+        .collect();
+    names.sort();
+    names.iter().map(|n| point(&dir.join(n))).collect()
+}
+
+fn main() -> Result<()> {
+    let root = Path::new("results/train_robust");
+    let recipe = points(&root.join("seeds"), |_| true)?;
+    let abl = root.join("ablation");
+    let group = |prefix: &'static str| points(&abl, move |n| n.starts_with(prefix));
+    let before = group("precise_weight5_seed")?;
+    let precise20 = group("precise_weight20_seed")?;
+    let precise20_energy2 = group("precise_weight20_energy2_")?;
+    let others = points(&abl, |n| !n.starts_with("precise_weight"))?;
+    let oracle = {
+        let text = std::fs::read_to_string("results/robust_oracle.csv")?;
+        let rows: Vec<Vec<String>> = text
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').map(str::to_string).collect())
+            .collect();
+        let wins: Vec<f64> = rows
+            .iter()
+            .filter(|r| r[4] == "true")
+            .map(|r| r[5].parse().unwrap())
+            .collect();
+        let e = wins.iter().sum::<f64>() / wins.len() as f64;
+        vec![(e, 100.0 * wins.len() as f64 / rows.len() as f64)]
+    };
+    let series = |label, points: &Vec<(f64, f64)>| Series {
+        label,
+        points: points.clone(),
+        markers_only: true,
+    };
+    let out = root.join("frontier.png");
+    line_chart(
+        &out,
+        "Robust releases: success against energy, every evaluated run",
+        "mean E over 1000 releases (J)",
+        "success, both tilts ≤ 10° and landing-ready (%)",
+        &[
+            series("the recipe (sharp term 40), seeds 1-5", &recipe),
+            series("sharp term 5 (the recipe before), seeds 1-5", &before),
+            series("sharp term 20, seeds 1-5", &precise20),
+            series("sharp term 20, energy to 2/J, seed 1", &precise20_energy2),
+            series(
+                "other one-change runs of the recipe before (ablation/)",
+                &others,
+            ),
+            series(
+                "oracle: a table per release, exact state (mean E of its successes)",
+                &oracle,
+            ),
+        ],
+    )?;
+    println!("wrote {}", out.display());
+    Ok(())
+}
