@@ -526,7 +526,13 @@ impl RunConfig {
             // 70.6 % to 52.9 % and raised the landings on their feet only
             // from 7.0 % to 9.2 % at 2 N m, since a still robot tilted in
             // roll falls anyway (docs/landing.md, Training for the landing).
+            // The sharp term at 40 (5 before): near 10° of tilt it paid 0.2
+            // per degree against up to 1 per joule, so a joule bought 5° of
+            // tilt. At 40 seed 1 succeeds on 91.8 % against 70.6 %, at 5.02 J
+            // against 3.45 J: a point further along the same success-energy
+            // line (docs/training.md, The tilt term's weight).
             reward: RewardConfig {
+                precise: 40.0,
                 precise_scale_deg: 10.0,
                 still: 0.0,
                 ..base.reward
