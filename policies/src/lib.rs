@@ -4,6 +4,7 @@
 //!   in parallel and their statistics, the eval CSV.
 //! * [`paper`]: the paper's hand-tuned schedule and its family.
 //! * [`learned`]: learned policies: the checkpoint format, host inference.
+//! * [`expf`]: glibc's `expf`, bit for bit, eight at a time (the tanh's exp).
 //! * [`theory`]: the paper's closed-form Section II model.
 //! * [`sweep`]: the paper's Section III studies on the exact model.
 //! * [`search`]: sep-CMA-ES, the search cost, and `tune-paper`.
@@ -18,6 +19,7 @@
 
 pub mod animate;
 pub mod evaluate;
+pub mod expf;
 pub mod export;
 pub mod learned;
 pub mod optimize;
