@@ -119,7 +119,15 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
 /// tenth of a robust run's time (libm's `expm1f`, by `perf`).
 #[inline]
 pub fn tanh(x: f32) -> f32 {
-    2.0 / (1.0 + (-2.0 * x).exp()) - 1.0
+    2.0 / (1.0 + crate::expf::exp(-2.0 * x)) - 1.0
+}
+
+/// [`tanh`] of every element, the same bits, with the exps eight at a time
+/// ([`crate::expf::exp_in_place`]).
+pub fn tanh_in_place(xs: &mut [f32]) {
+    xs.iter_mut().for_each(|x| *x *= -2.0);
+    crate::expf::exp_in_place(xs);
+    xs.iter_mut().for_each(|e| *e = 2.0 / (1.0 + *e) - 1.0);
 }
 
 impl Mlp {
@@ -134,33 +142,48 @@ impl Mlp {
     }
 
     /// The forward pass with [`dot_avx`]: the eight lanes of [`dot`] in one
-    /// register, the same operations in the same order (no FMA), so the same
-    /// bits as [`Mlp::forward_portable`] (tested). The host's forward passes
-    /// were 13 % of a robust run (`perf`), and the default x86-64 target has
-    /// only SSE2.
+    /// register, four rows at a time, the same operations in the same order
+    /// (no FMA), so the same bits as [`Mlp::forward_portable`] (tested). The
+    /// host's forward passes were 13 % of a robust run (`perf`), and the
+    /// default x86-64 target has only SSE2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     unsafe fn forward_avx(&self, x: &[f32]) -> Vec<f32> {
-        // SAFETY: this function runs only where the CPU has AVX.
-        self.forward_with(x, |a, b| unsafe { dot_avx(a, b) })
+        let mut cur = x.to_vec();
+        let last = self.layers.len() - 1;
+        for (k, l) in self.layers.iter().enumerate() {
+            let mut next = l.bias.clone();
+            let row = |o: usize| &l.weight[o * l.inputs..(o + 1) * l.inputs];
+            // Four rows at a time: four independent sums hide the adds' latency.
+            let done = next.len() / 4 * 4;
+            for (q, y) in next[..done].chunks_exact_mut(4).enumerate() {
+                let o = 4 * q;
+                // SAFETY: this function runs only where the CPU has AVX.
+                let d = unsafe { dot4_avx([row(o), row(o + 1), row(o + 2), row(o + 3)], &cur) };
+                y.iter_mut().zip(d).for_each(|(y, d)| *y += d);
+            }
+            for (o, y) in next.iter_mut().enumerate().skip(done) {
+                // SAFETY: as above.
+                *y += unsafe { dot_avx(row(o), &cur) };
+            }
+            if k < last {
+                tanh_in_place(&mut next);
+            }
+            cur = next;
+        }
+        cur
     }
 
     fn forward_portable(&self, x: &[f32]) -> Vec<f32> {
-        self.forward_with(x, dot)
-    }
-
-    #[inline(always)]
-    fn forward_with(&self, x: &[f32], dot: impl Fn(&[f32], &[f32]) -> f32) -> Vec<f32> {
         let mut cur = x.to_vec();
         let last = self.layers.len() - 1;
         for (k, l) in self.layers.iter().enumerate() {
             let mut next = l.bias.clone();
             for (o, y) in next.iter_mut().enumerate() {
-                let row = &l.weight[o * l.inputs..(o + 1) * l.inputs];
-                *y += dot(row, &cur);
-                if k < last {
-                    *y = tanh(*y);
-                }
+                *y += dot(&l.weight[o * l.inputs..(o + 1) * l.inputs], &cur);
+            }
+            if k < last {
+                tanh_in_place(&mut next);
             }
             cur = next;
         }
@@ -195,6 +218,42 @@ unsafe fn dot_avx(a: &[f32], b: &[f32]) -> f32 {
     unsafe { _mm256_storeu_ps(l.as_mut_ptr(), acc) };
     let tail: f32 = a[i..n].iter().zip(&b[i..n]).map(|(x, y)| x * y).sum();
     ((l[0] + l[1]) + (l[2] + l[3])) + ((l[4] + l[5]) + (l[6] + l[7])) + tail
+}
+
+/// [`dot_avx`] of four rows with one input, each row's sum in its own
+/// register, in [`dot`]'s order.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn dot4_avx(rows: [&[f32]; 4], x: &[f32]) -> [f32; 4] {
+    use std::arch::x86_64::{
+        _mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_setzero_ps, _mm256_storeu_ps,
+    };
+    let n = x.len();
+    assert!(
+        rows.iter().all(|r| r.len() == n),
+        "rows as long as the input"
+    );
+    let mut acc = [_mm256_setzero_ps(); 4];
+    let mut i = 0;
+    while i + 8 <= n {
+        // SAFETY: i + 8 <= n, within the input and every row.
+        let xv = unsafe { _mm256_loadu_ps(x.as_ptr().add(i)) };
+        for (a, r) in acc.iter_mut().zip(rows) {
+            // SAFETY: as above.
+            let w = unsafe { _mm256_loadu_ps(r.as_ptr().add(i)) };
+            *a = _mm256_add_ps(*a, _mm256_mul_ps(w, xv));
+        }
+        i += 8;
+    }
+    let mut out = [0f32; 4];
+    for ((o, a), r) in out.iter_mut().zip(acc).zip(rows) {
+        let mut l = [0f32; 8];
+        // SAFETY: l has room for eight lanes.
+        unsafe { _mm256_storeu_ps(l.as_mut_ptr(), a) };
+        let tail: f32 = r[i..n].iter().zip(&x[i..n]).map(|(w, x)| w * x).sum();
+        *o = ((l[0] + l[1]) + (l[2] + l[3])) + ((l[4] + l[5]) + (l[6] + l[7])) + tail;
+    }
+    out
 }
 
 /// One input of a network: which observation element, and its normalisation.

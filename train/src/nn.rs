@@ -5,12 +5,13 @@
 //! * Adam runs on the host over flat slices, with moments we own (candle-nn's
 //!   are private, so they could not be checkpointed), and at these sizes a
 //!   dozen candle ops per parameter cost more than the arithmetic;
-//! * tanh is 2σ(2x) − 1, equal to 1e-7 and 3.5–4× faster than candle's;
+//! * tanh is 2σ(2x) − 1, equal to 1e-7 and 3.5–4× faster than candle's, and
+//!   each layer's bias and tanh are one op ([`BiasTanh`]), not a dozen;
 //! * orthogonal init (CleanRL's `layer_init`) is not in candle-nn;
 //! * [`RunningMeanStd`] is Gymnasium's normalisation wrappers' statistic.
 
 use anyhow::Result;
-use candle_core::{Device, Tensor, Var};
+use candle_core::{CpuStorage, CustomOp2, Device, Layout, Shape, Tensor, Var};
 use cat_env::ACT_DIM;
 use cat_policies::learned::NamedTensors;
 use rand_chacha::ChaCha8Rng;
@@ -165,19 +166,13 @@ impl Net {
         Ok(candle_nn::ops::sigmoid(&x.affine(2.0, 0.0)?)?.affine(2.0, -1.0)?)
     }
 
-    /// A 3-layer MLP, tanh between the layers. The bias enters as the outer
-    /// product of a column of ones with it, so that its gradient is a matrix
-    /// product too: candle's backward of a broadcast add sums over the rows
-    /// with a strided reduction, 9 % of a robust run's time (`perf`).
+    /// A 3-layer MLP, tanh between the layers. Each layer is a matrix product
+    /// and one [`BiasTanh`]: the bias and the activation in one op.
     fn mlp(&self, layers: &[(usize, usize); 3], x: &Tensor) -> Result<Tensor> {
         let mut h = x.clone();
-        let ones = Tensor::ones((x.dims()[0], 1), x.dtype(), x.device())?;
         for (k, &(w, b)) in layers.iter().enumerate() {
             let (w, b) = (self.vars[w].as_tensor(), self.vars[b].as_tensor());
-            h = (h.matmul(&w.t()?)? + ones.matmul(&b.unsqueeze(0)?)?)?;
-            if k < 2 {
-                h = Self::tanh(&h)?;
-            }
+            h = h.matmul(&w.t()?)?.apply_op2(b, BiasTanh::new(k < 2))?;
         }
         Ok(h)
     }
@@ -208,6 +203,108 @@ impl Net {
             );
         }
         Ok(t)
+    }
+}
+
+/// A layer's bias and activation as one candle op: `y = act(z)`, `z = a + b`
+/// with the bias `b` added to every row of `a`, and `act` the tanh as
+/// 2σ(2z) − 1 ([`Net::tanh`]) or none (the heads).
+///
+/// The same arithmetic, in the same order, as the chain of candle ops it
+/// replaces (`a + 1·bᵀ`, `affine`, `sigmoid`, `affine`, and their backward
+/// passes with their gradient sums from zero), so the weights stay the same
+/// bit for bit (`fused_layer_is_the_op_chain_bit_for_bit`). That chain was a
+/// dozen ops and buffers per layer; `perf` showed their passes, allocations
+/// and zeroing as about a fifth of a robust run.
+struct BiasTanh {
+    tanh: bool,
+    /// σ(2z) of the forward pass, row-major, kept for the backward pass.
+    sigma: std::sync::Mutex<Vec<f32>>,
+}
+
+impl BiasTanh {
+    fn new(tanh: bool) -> Self {
+        BiasTanh {
+            tanh,
+            sigma: std::sync::Mutex::new(Vec::new()),
+        }
+    }
+}
+
+/// A contiguous f32 slice of a storage, or an error naming the op.
+fn f32_slice<'a>(s: &'a CpuStorage, l: &Layout) -> candle_core::Result<&'a [f32]> {
+    match (s, l.contiguous_offsets()) {
+        (CpuStorage::F32(v), Some((a, b))) => Ok(&v[a..b]),
+        _ => candle_core::bail!("bias_tanh takes contiguous f32 tensors"),
+    }
+}
+
+impl CustomOp2 for BiasTanh {
+    fn name(&self) -> &'static str {
+        "bias_tanh"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (a, b) = (f32_slice(s1, l1)?, f32_slice(s2, l2)?);
+        let (rows, cols) = l1.shape().dims2()?;
+        if b.len() != cols {
+            candle_core::bail!("bias_tanh: a bias of {} for {cols} columns", b.len());
+        }
+        let mut y = Vec::with_capacity(rows * cols);
+        for row in a.chunks_exact(cols) {
+            y.extend(row.iter().zip(b).map(|(a, b)| a + b));
+        }
+        if self.tanh {
+            // affine(2, 0), sigmoid, affine(2, −1), as candle computes them,
+            // with candle's `f32::exp` as glibc's, eight at a time.
+            let mut sigma: Vec<f32> = y.iter().map(|z| -(z * 2.0 + 0.0)).collect();
+            cat_policies::expf::exp_in_place(&mut sigma);
+            for (y, s) in y.iter_mut().zip(sigma.iter_mut()) {
+                *s = (*s + 1.0).recip();
+                *y = *s * 2.0 + -1.0;
+            }
+            *self.sigma.lock().expect("not poisoned") = sigma;
+        }
+        Ok((CpuStorage::F32(y), l1.shape().clone()))
+    }
+
+    fn bwd(
+        &self,
+        a: &Tensor,
+        b: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
+        let grad_z = match self.tanh {
+            false => grad.clone(),
+            true => {
+                let sigma = self.sigma.lock().expect("not poisoned");
+                let g = grad.flatten_all()?.to_vec1::<f32>()?;
+                // Each backward step with its sum from zero, as candle's:
+                // affine(2, −1), then sigmoid's g·((1 − σ)σ), then affine(2, 0).
+                let gz: Vec<f32> = g
+                    .iter()
+                    .zip(sigma.iter())
+                    .map(|(g, s)| {
+                        let g_sigma = 0.0 + (g * 2.0 + 0.0);
+                        let g_2z = 0.0 + g_sigma * ((1.0 - s) * s);
+                        0.0 + (g_2z * 2.0 + 0.0)
+                    })
+                    .collect();
+                Tensor::from_vec(gz, a.shape(), a.device())?
+            }
+        };
+        // The bias's gradient as the product with a column of ones, as when
+        // the bias entered as `1·bᵀ`: candle's strided row sum was slower.
+        let ones = Tensor::ones((a.dims()[0], 1), a.dtype(), a.device())?;
+        let grad_b = ones.t()?.matmul(&grad_z)?.reshape(b.dims())?;
+        Ok((Some(grad_z), Some(grad_b)))
     }
 }
 
@@ -328,6 +425,86 @@ mod tests {
             }
         }
         assert_eq!(adam.step, 2);
+    }
+
+    /// The layer as the chain of candle ops that [`BiasTanh`] replaces.
+    fn chain_layer(h: &Tensor, w: &Tensor, b: &Tensor, tanh: bool) -> Tensor {
+        let ones = Tensor::ones((h.dims()[0], 1), h.dtype(), h.device()).unwrap();
+        let z = (h.matmul(&w.t().unwrap()).unwrap()
+            + ones.matmul(&b.unsqueeze(0).unwrap()).unwrap())
+        .unwrap();
+        match tanh {
+            true => Net::tanh(&z).unwrap(),
+            false => z,
+        }
+    }
+
+    #[test]
+    fn fused_layer_is_the_op_chain_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let (rows, n_in, hidden, out) = (300, 9, 16, 3);
+        let gauss = |n: usize, scale: f32, rng: &mut ChaCha8Rng| -> Vec<f32> {
+            (0..n)
+                .map(|_| scale * Distribution::<f32>::sample(&StandardNormal, rng))
+                .collect::<Vec<f32>>()
+        };
+        let var = |shape: &[usize], scale: f32, rng: &mut ChaCha8Rng| {
+            let n = shape.iter().product();
+            Var::from_tensor(&Tensor::from_vec(gauss(n, scale, rng), shape, &Device::Cpu).unwrap())
+                .unwrap()
+        };
+        // Wide weights drive some units into saturation, where σ's rounding shows.
+        let w = [
+            var(&[hidden, n_in], 3.0, &mut rng),
+            var(&[hidden, hidden], 0.5, &mut rng),
+            var(&[out, hidden], 0.5, &mut rng),
+        ];
+        let b = [
+            var(&[hidden], 1.0, &mut rng),
+            var(&[hidden], 1.0, &mut rng),
+            var(&[out], 1.0, &mut rng),
+        ];
+        let x = Tensor::from_vec(
+            gauss(rows * n_in, 1.0, &mut rng),
+            (rows, n_in),
+            &Device::Cpu,
+        )
+        .unwrap();
+        let target =
+            Tensor::from_vec(gauss(rows * out, 1.0, &mut rng), (rows, out), &Device::Cpu).unwrap();
+        let run = |fused: bool| -> (Vec<f32>, Vec<Vec<f32>>) {
+            let mut h = x.clone();
+            for k in 0..3 {
+                let (w, b) = (w[k].as_tensor(), b[k].as_tensor());
+                h = match fused {
+                    true => h
+                        .matmul(&w.t().unwrap())
+                        .unwrap()
+                        .apply_op2(b, BiasTanh::new(k < 2))
+                        .unwrap(),
+                    false => chain_layer(&h, w, b, k < 2),
+                };
+            }
+            let loss = (&h - &target).unwrap().sqr().unwrap().mean_all().unwrap();
+            let grads = loss.backward().unwrap();
+            let flat = w
+                .iter()
+                .chain(&b)
+                .map(|v| {
+                    let g = grads.get(v.as_tensor()).expect("a gradient for every var");
+                    g.flatten_all().unwrap().to_vec1::<f32>().unwrap()
+                })
+                .collect();
+            (h.flatten_all().unwrap().to_vec1::<f32>().unwrap(), flat)
+        };
+        let (y_chain, g_chain) = run(false);
+        let (y_fused, g_fused) = run(true);
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<u32>>();
+        assert_eq!(bits(&y_fused), bits(&y_chain), "forward");
+        for (k, (f, c)) in g_fused.iter().zip(&g_chain).enumerate() {
+            assert!(c.iter().any(|g| *g != 0.0), "parameter {k} has a gradient");
+            assert_eq!(bits(f), bits(c), "gradient of parameter {k}");
+        }
     }
 
     #[test]
