@@ -2,7 +2,7 @@
 //! usual 1000 unseen releases (`policies eval --preset robust --episodes 1000
 //! --seed 12345 --json`), beside the per-release oracle's tables. It reads
 //! the committed evaluations in `results/train_robust/` (`seeds/`, the
-//! recipe's five seeds; `ablation/`, the recipe before and one change each) and
+//! recipe's five seeds; `ablation/`, one change each) and
 //! `results/robust_oracle.csv`, and draws
 //! `results/train_robust/frontier.png`.
 //!
@@ -41,7 +41,10 @@ fn main() -> Result<()> {
     let before = group("precise_weight5_seed")?;
     let precise20 = group("precise_weight20_seed")?;
     let precise20_energy2 = group("precise_weight20_energy2_")?;
-    let others = points(&abl, |n| !n.starts_with("precise_weight"))?;
+    let steps24m = group("steps24m_seed")?;
+    let others = points(&abl, |n| {
+        !n.starts_with("precise_weight") && !n.starts_with("steps24m")
+    })?;
     let oracle = {
         let text = std::fs::read_to_string("results/robust_oracle.csv")?;
         let rows: Vec<Vec<String>> = text
@@ -73,6 +76,7 @@ fn main() -> Result<()> {
             series("sharp term 5 (the recipe before), seeds 1-5", &before),
             series("sharp term 20, seeds 1-5", &precise20),
             series("sharp term 20, energy to 2/J, seed 1", &precise20_energy2),
+            series("the recipe at 24M steps, seeds 1-3", &steps24m),
             series(
                 "other one-change runs of the recipe before (ablation/)",
                 &others,

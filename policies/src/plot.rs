@@ -10,13 +10,16 @@ pub struct Series<'a> {
     pub markers_only: bool,
 }
 
-const COLORS: [RGBColor; 6] = [
+/// Matplotlib's tab10 colours, the grey moved up: eight series before one repeats.
+const COLORS: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
     RGBColor(255, 127, 14),
     RGBColor(148, 103, 189),
     RGBColor(90, 90, 90),
+    RGBColor(23, 190, 207),
+    RGBColor(140, 86, 75),
 ];
 
 /// A readable tick label: no trailing ".0", thousands as k and millions as M
