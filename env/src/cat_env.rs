@@ -151,7 +151,8 @@ pub struct EpisodeOutcome {
     /// Index into [`crate::dynamics::BODY_NAMES`] of the first body to touch.
     pub first_contact: Option<usize>,
     pub landing_ready: bool,
-    /// The model's success at the reward's `success_tilt_deg`.
+    /// The model's success: both tilts ≤ 10° ([`crate::reward::SUCCESS_TILT_DEG`])
+    /// and landing-ready, whatever bound the reward's bonus uses.
     pub success: bool,
     /// Sum of the rewards of the episode.
     pub episode_return: f64,
@@ -553,7 +554,11 @@ impl CatEnv {
             touchdown_s: s.touchdown.map(|t| t.time_s),
             first_contact: s.touchdown.map(|t| t.body),
             landing_ready: s.landing_ready,
-            success: s.touchdown.is_some() && self.cfg.reward.is_success(&self.touchdown_pose()),
+            success: s.touchdown.is_some()
+                && crate::reward::success_at(
+                    crate::reward::SUCCESS_TILT_DEG,
+                    &self.touchdown_pose(),
+                ),
             episode_return: self.episode_return,
             length: self.steps,
             landing: self.landing.as_ref().map(|l| l.report()),

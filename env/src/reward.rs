@@ -23,6 +23,16 @@
 use crate::metrics::LANDING_READY_DEG;
 
 /// Every weight of the reward, with its default and why.
+/// The model's success bound (docs/model.md): both tilts at touch-down ≤ 10°.
+pub const SUCCESS_TILT_DEG: f64 = 10.0;
+
+/// Both tilts at touch-down ≤ `tilt_deg`, and the legs landing-ready.
+pub fn success_at(tilt_deg: f64, l: &TouchDownPose) -> bool {
+    l.tilt_front_deg <= tilt_deg
+        && l.tilt_back_deg <= tilt_deg
+        && crate::metrics::landing_ready(&l.joints_rad)
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RewardConfig {
     /// Per joule of servo work. 2.5/J: a joule outweighs ~1.6° of tilt near 1°, so
@@ -59,7 +69,8 @@ pub struct RewardConfig {
     /// docs/model.md success (both tilts ≤ `success_tilt_deg`, landing-ready). 20: more than any
     /// energy saving is worth, so energy only ranks landings that succeed.
     pub success: f64,
-    /// Tilt bound of the success bonus, degrees. 10°: the model's default.
+    /// Tilt bound of the success bonus, degrees. 10°: the model's bound
+    /// ([`SUCCESS_TILT_DEG`]). The outcome's `success` stays at the model's.
     pub success_tilt_deg: f64,
     /// With the rapier landing on ([`crate::EnvConfig::landing`]): resting on
     /// the feet at its end. 20: as much as a successful touch-down, since it is
@@ -89,7 +100,7 @@ impl Default for RewardConfig {
             still_scale_rad_s: default_still_scale(),
             feet_first: 1.0,
             success: 20.0,
-            success_tilt_deg: 10.0,
+            success_tilt_deg: SUCCESS_TILT_DEG,
             on_feet: default_on_feet(),
         }
     }
@@ -132,11 +143,10 @@ impl RewardConfig {
         self.still_scale_rad_s / (self.still_scale_rad_s + sum)
     }
 
-    /// Whether a landing is the model's success at `success_tilt_deg`.
+    /// Whether a landing earns the success bonus: the model's success with
+    /// the bonus's bound, `success_tilt_deg`.
     pub fn is_success(&self, l: &TouchDownPose) -> bool {
-        l.tilt_front_deg <= self.success_tilt_deg
-            && l.tilt_back_deg <= self.success_tilt_deg
-            && crate::metrics::landing_ready(&l.joints_rad)
+        success_at(self.success_tilt_deg, l)
     }
 
     /// The terminal reward at touch-down.

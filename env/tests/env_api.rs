@@ -477,3 +477,40 @@ fn the_still_term_is_paid_on_the_servo_rates_at_touch_down() {
     let want = reward.still * reward.still_scale_rad_s / (reward.still_scale_rad_s + sum);
     assert!((turning - want).abs() < 1e-12, "{turning} vs {want}");
 }
+
+/// The outcome's success is the model's (both tilts ≤ 10°, landing-ready),
+/// whatever bound the reward's bonus is given: at 180° the bonus is paid on
+/// every landing-ready touch-down, the outcome's success still only ≤ 10°.
+#[test]
+fn the_outcome_success_is_the_models_whatever_the_bonus_bound() {
+    let mut cfg = robust(ActionMode::Normalized);
+    cfg.reward.success_tilt_deg = 180.0;
+    let mut env = CatEnv::new(cfg).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (mut ready_past_10, mut checked) = (0, 0);
+    for k in 0..200 {
+        env.reset(Some(k)).unwrap();
+        // Half with every command at its low end: legs extended, waist
+        // straight (landing-ready), and a tilt that is seldom within 10°.
+        let o = loop {
+            let a = match k % 2 {
+                0 => [-1.0; ACT_DIM],
+                _ => random_action(&mut rng, 1.0),
+            };
+            let s = env.step(&a).unwrap();
+            if let Some(o) = s.info.outcome {
+                break o;
+            }
+        };
+        let within = o.tilt_front_deg <= 10.0 && o.tilt_back_deg <= 10.0;
+        let model = o.touchdown_s.is_some() && within && o.landing_ready;
+        assert_eq!(o.success, model, "release {k}: {o:?}");
+        ready_past_10 += (o.touchdown_s.is_some() && o.landing_ready && !within) as usize;
+        checked += 1;
+    }
+    // Landings the bonus pays for and the outcome does not count: the case.
+    assert!(
+        ready_past_10 > 0,
+        "no landing-ready touch-down past 10° in {checked}"
+    );
+}

@@ -72,8 +72,9 @@ struct Cli {
     /// Weight of the reward's sharp attitude term.
     #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().precise)]
     precise_weight: f64,
-    /// Tilt bound of the reward's success bonus, degrees (the evaluation's
-    /// success stays the model's 10°): a tighter bound trains a margin.
+    /// Tilt bound of the reward's success bonus, degrees (the success that the
+    /// log and the evaluation count stays the model's 10°): a tighter bound
+    /// trains a margin.
     #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().success_tilt_deg)]
     success_tilt: f64,
     /// Train without the preset's sensor errors and latency, keeping its
