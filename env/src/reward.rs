@@ -22,7 +22,6 @@
 
 use crate::metrics::LANDING_READY_DEG;
 
-/// Every weight of the reward, with its default and why.
 /// The model's success bound (docs/model.md): both tilts at touch-down ≤ 10°.
 pub const SUCCESS_TILT_DEG: f64 = 10.0;
 
@@ -33,6 +32,7 @@ pub fn success_at(tilt_deg: f64, l: &TouchDownPose) -> bool {
         && crate::metrics::landing_ready(&l.joints_rad)
 }
 
+/// Every weight of the reward, with its default and why.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RewardConfig {
     /// Per joule of servo work. 2.5/J: a joule outweighs ~1.6° of tilt near 1°, so

@@ -487,7 +487,7 @@ fn the_outcome_success_is_the_models_whatever_the_bonus_bound() {
     cfg.reward.success_tilt_deg = 180.0;
     let mut env = CatEnv::new(cfg).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let (mut ready_past_10, mut checked) = (0, 0);
+    let mut ready_past_10 = 0;
     for k in 0..200 {
         env.reset(Some(k)).unwrap();
         // Half with every command at its low end: legs extended, waist
@@ -502,15 +502,15 @@ fn the_outcome_success_is_the_models_whatever_the_bonus_bound() {
                 break o;
             }
         };
-        let within = o.tilt_front_deg <= 10.0 && o.tilt_back_deg <= 10.0;
+        let bound = cat_env::reward::SUCCESS_TILT_DEG;
+        let within = o.tilt_front_deg <= bound && o.tilt_back_deg <= bound;
         let model = o.touchdown_s.is_some() && within && o.landing_ready;
         assert_eq!(o.success, model, "release {k}: {o:?}");
         ready_past_10 += (o.touchdown_s.is_some() && o.landing_ready && !within) as usize;
-        checked += 1;
     }
     // Landings the bonus pays for and the outcome does not count: the case.
     assert!(
         ready_past_10 > 0,
-        "no landing-ready touch-down past 10° in {checked}"
+        "no landing-ready touch-down past 10° in 200"
     );
 }

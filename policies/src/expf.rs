@@ -175,19 +175,15 @@ unsafe fn exp_in_place_avx2(xs: &mut [f32]) {
         // Lanes with |x| at or past the slow path's bound, NaN among them.
         let abs = _mm256_and_si256(_mm256_castps_si256(x), abs_mask);
         let slow_lanes = _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpgt_epi32(abs, slow)));
-        let mut before = [0f32; 8];
-        if slow_lanes != 0 {
-            before.copy_from_slice(c);
-        }
-        // SAFETY: the chunk has room for eight f32.
-        unsafe { _mm256_storeu_ps(c.as_mut_ptr(), y) };
-        if slow_lanes != 0 {
-            for (l, v) in c.iter_mut().enumerate() {
-                if slow_lanes & (1 << l) != 0 {
-                    *v = exp(before[l]);
-                }
+        let mut out = [0f32; 8];
+        // SAFETY: out has room for eight f32.
+        unsafe { _mm256_storeu_ps(out.as_mut_ptr(), y) };
+        for (l, (o, x)) in out.iter_mut().zip(c.iter()).enumerate() {
+            if slow_lanes & (1 << l) != 0 {
+                *o = exp(*x);
             }
         }
+        c.copy_from_slice(&out);
     }
     chunks
         .into_remainder()

@@ -114,20 +114,21 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
     ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
 }
 
-/// tanh as 2σ(2x) − 1, as the trainer's candle networks compute it: within
-/// 2e-7 of `f32::tanh` (`tests` below) and a third of its cost, which was a
-/// tenth of a robust run's time (libm's `expm1f`, by `perf`).
-#[inline]
-pub fn tanh(x: f32) -> f32 {
-    2.0 / (1.0 + crate::expf::exp(-2.0 * x)) - 1.0
-}
-
-/// [`tanh`] of every element, the same bits, with the exps eight at a time
-/// ([`crate::expf::exp_in_place`]).
+/// tanh of every element as 2σ(2x) − 1, as the trainer's candle networks
+/// compute it: within 2e-7 of `f32::tanh` (`tests` below) and a third of its
+/// cost, which was a tenth of a robust run's time (libm's `expm1f`, by
+/// `perf`). The exps go eight at a time ([`crate::expf::exp_in_place`]).
 pub fn tanh_in_place(xs: &mut [f32]) {
     xs.iter_mut().for_each(|x| *x *= -2.0);
     crate::expf::exp_in_place(xs);
     xs.iter_mut().for_each(|e| *e = 2.0 / (1.0 + *e) - 1.0);
+}
+
+impl Dense {
+    /// Row `o` of the weight: output `o`'s weights.
+    fn row(&self, o: usize) -> &[f32] {
+        &self.weight[o * self.inputs..(o + 1) * self.inputs]
+    }
 }
 
 impl Mlp {
@@ -149,39 +150,44 @@ impl Mlp {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     unsafe fn forward_avx(&self, x: &[f32]) -> Vec<f32> {
-        let mut cur = x.to_vec();
-        let last = self.layers.len() - 1;
-        for (k, l) in self.layers.iter().enumerate() {
-            let mut next = l.bias.clone();
-            let row = |o: usize| &l.weight[o * l.inputs..(o + 1) * l.inputs];
+        self.forward_with(x, |l, cur, next| {
             // Four rows at a time: four independent sums hide the adds' latency.
             let done = next.len() / 4 * 4;
             for (q, y) in next[..done].chunks_exact_mut(4).enumerate() {
                 let o = 4 * q;
+                let rows = [l.row(o), l.row(o + 1), l.row(o + 2), l.row(o + 3)];
                 // SAFETY: this function runs only where the CPU has AVX.
-                let d = unsafe { dot4_avx([row(o), row(o + 1), row(o + 2), row(o + 3)], &cur) };
+                let d = unsafe { dot4_avx(rows, cur) };
                 y.iter_mut().zip(d).for_each(|(y, d)| *y += d);
             }
             for (o, y) in next.iter_mut().enumerate().skip(done) {
                 // SAFETY: as above.
-                *y += unsafe { dot_avx(row(o), &cur) };
+                *y += unsafe { dot_avx(l.row(o), cur) };
             }
-            if k < last {
-                tanh_in_place(&mut next);
-            }
-            cur = next;
-        }
-        cur
+        })
     }
 
     fn forward_portable(&self, x: &[f32]) -> Vec<f32> {
+        self.forward_with(x, |l, cur, next| {
+            for (o, y) in next.iter_mut().enumerate() {
+                *y += dot(l.row(o), cur);
+            }
+        })
+    }
+
+    /// The layers in turn: each output starts at its bias, `add_products`
+    /// adds the weights' products with the input, then tanh on hidden layers.
+    #[inline(always)]
+    fn forward_with(
+        &self,
+        x: &[f32],
+        add_products: impl Fn(&Dense, &[f32], &mut [f32]),
+    ) -> Vec<f32> {
         let mut cur = x.to_vec();
         let last = self.layers.len() - 1;
         for (k, l) in self.layers.iter().enumerate() {
             let mut next = l.bias.clone();
-            for (o, y) in next.iter_mut().enumerate() {
-                *y += dot(&l.weight[o * l.inputs..(o + 1) * l.inputs], &cur);
-            }
+            add_products(l, &cur, &mut next);
             if k < last {
                 tanh_in_place(&mut next);
             }
@@ -827,12 +833,16 @@ mod tests {
     #[test]
     fn the_fast_tanh_is_tanh() {
         let mut worst = 0f32;
-        for k in -100_000..=100_000 {
-            let x = k as f32 * 1e-4;
-            worst = worst.max((tanh(x) - x.tanh()).abs());
+        let xs: Vec<f32> = (-100_000..=100_000).map(|k| k as f32 * 1e-4).collect();
+        let mut ys = xs.clone();
+        tanh_in_place(&mut ys);
+        for (x, y) in xs.iter().zip(&ys) {
+            worst = worst.max((y - x.tanh()).abs());
         }
         assert!(worst <= 2e-7, "{worst:e}");
-        assert_eq!((tanh(-60.0), tanh(60.0)), (-1.0, 1.0));
+        let mut ends = [-60.0, 60.0];
+        tanh_in_place(&mut ends);
+        assert_eq!(ends, [-1.0, 1.0]);
     }
 
     #[test]
