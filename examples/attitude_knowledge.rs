@@ -62,6 +62,7 @@ fn believed_tilt_deg(i: u64) -> (f64, f64, f64) {
         front_rotation: Matrix3::identity(),
         estimated_height_m: 0.0,
         estimated_front_momentum: Vector3::zeros(),
+        release_side: 0.0,
     };
     sensors.measure(&truth(0.0));
     let g = sensors.measure(&truth(t_s)).front_gravity;

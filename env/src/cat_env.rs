@@ -604,6 +604,7 @@ impl CatEnv {
             front_rotation: f.body_rotation(FRONT),
             estimated_height_m: 0.0,
             estimated_front_momentum: Vector3::zeros(),
+            release_side: 0.0,
         }
     }
 

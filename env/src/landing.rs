@@ -400,6 +400,7 @@ impl Landing {
             front_rotation: front,
             estimated_height_m: 0.0,
             estimated_front_momentum: Vector3::zeros(),
+            release_side: 0.0,
         }
     }
 

@@ -56,7 +56,7 @@ pub use sensors::{SensorDraw, SensorErrors, Sensors};
 pub use spaces::{
     is_onboard, ObservedState, Space, ACT_DIM, ACT_NAMES, MIRROR_ACT_SIGN, MIRROR_OBS_SIGN,
     N_SENSOR_OBS, OBS_ANGULAR_MOMENTUM, OBS_DIM, OBS_HEIGHT_ESTIMATE, OBS_MOMENTUM_ESTIMATE,
-    OBS_NAMES,
+    OBS_NAMES, OBS_RELEASE_SIDE,
 };
 pub use table::ServoTable;
 pub use vec_env::VecEnv;

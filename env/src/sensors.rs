@@ -11,7 +11,11 @@
 //!   the same attitude estimate that gives it the gravity direction. Its
 //!   errors: the gyro's at release, the masses' spread (the nominal inertia),
 //!   and the attitude's. After touch-down it is no longer conserved, and the
-//!   estimate goes on as if it were.
+//!   estimate goes on as if it were;
+//! * the release side: the sign of the measured gravity direction's y (front
+//!   half's axes) at release, held for the flight. The mirror image of a
+//!   release is a release of the other side, so a policy may fly every
+//!   release as one of side +1 and mirror its commands on the others.
 //!
 //! [`SensorErrors`] holds the size of each error with its reason;
 //! [`SensorErrors::ROBUST`] is the `robust` preset's, [`SensorErrors::NONE`]
@@ -196,6 +200,8 @@ pub struct Sensors {
     /// The angular momentum the firmware took at release, in the world as it
     /// believes it to be, kg m²/s.
     world_momentum: Option<Vector3<f64>>,
+    /// The release side the firmware took at release, +1 or −1.
+    release_side: Option<f64>,
 }
 
 /// The locked inertia about the centre of mass of `model` held rigid in
@@ -235,6 +241,7 @@ impl Sensors {
             period_s,
             release_inertia,
             world_momentum: None,
+            release_side: None,
             draw,
         }
     }
@@ -270,6 +277,8 @@ impl Sensors {
             .world_momentum
             .get_or_insert_with(|| believed * (inertia * m.front_gyro));
         m.estimated_front_momentum = believed.transpose() * world;
+        let side = if m.front_gravity.y >= 0.0 { 1.0 } else { -1.0 };
+        m.release_side = *self.release_side.get_or_insert(side);
         m
     }
 
@@ -311,6 +320,7 @@ mod tests {
             front_rotation: Matrix3::identity(),
             estimated_height_m: 0.0,
             estimated_front_momentum: Vector3::zeros(),
+            release_side: 0.0,
         }
     }
 
@@ -453,6 +463,8 @@ mod tests {
                 estimated_height_m: 2.0 - 0.5 * G * 0.16,
                 // The identity inertia and rotation: the momentum is the gyro.
                 estimated_front_momentum: t.front_gyro,
+                // Gravity (0, 0, 1): y = 0 counts as side +1.
+                release_side: 1.0,
                 ..t
             }
         );
@@ -472,5 +484,29 @@ mod tests {
         assert_eq!(s.estimated_height_m(0.0), 1.52);
         assert!((s.estimated_height_m(0.5) - (1.52 - 0.5 * G * 0.25)).abs() < 1e-12);
         assert_eq!(s.estimated_height_m(5.0), 0.0);
+    }
+
+    #[test]
+    fn the_release_side_is_the_sign_of_the_first_gravity_y_and_is_held() {
+        for (y, side) in [(0.3, 1.0), (-0.3, -1.0)] {
+            let mut s = Sensors::new(SensorDraw::EXACT, 2.0, 0.02, Matrix3::identity());
+            let mut t = truth(0.0);
+            t.front_gravity = Vector3::new(0.0, y, (1.0f64 - y * y).sqrt());
+            assert_eq!(s.measure(&t).release_side, side);
+            // Later readings on the other side change nothing.
+            t.time_s = 0.3;
+            t.front_gravity.y = -y;
+            assert_eq!(s.measure(&t).release_side, side);
+        }
+        // Measured with the attitude estimate's error: an error of 0.2 rad
+        // about x turns gravity (0, 0.1, 0.995) to negative y.
+        let draw = SensorDraw {
+            attitude_error: Vector3::new(0.2, 0.0, 0.0),
+            ..SensorDraw::EXACT
+        };
+        let mut s = Sensors::new(draw, 2.0, 0.02, Matrix3::identity());
+        let mut t = truth(0.0);
+        t.front_gravity = Vector3::new(0.0, 0.1, (1.0f64 - 0.01).sqrt());
+        assert_eq!(s.measure(&t).release_side, -1.0);
     }
 }

@@ -15,7 +15,7 @@ use crate::release::Randomization;
 use nalgebra::{Matrix3, Vector3};
 
 /// Length of an observation.
-pub const OBS_DIM: usize = 31;
+pub const OBS_DIM: usize = 32;
 /// Observations 0..N_SENSOR_OBS come from the robot's own sensors.
 pub const N_SENSOR_OBS: usize = 19;
 /// Length of an action.
@@ -37,6 +37,8 @@ pub const OBS_ANGULAR_MOMENTUM: usize = 24;
 pub const OBS_HEIGHT_ESTIMATE: usize = 27;
 /// The firmware's angular momentum estimate, front half's axes (3 elements).
 pub const OBS_MOMENTUM_ESTIMATE: usize = 28;
+/// The firmware's release side, +1 or −1.
+pub const OBS_RELEASE_SIDE: usize = 31;
 
 /// Every observation element, in order, with its unit, tagged `[sensor]`
 /// (the robot's encoders, gyroscope, attitude estimate and clock, with the
@@ -83,6 +85,7 @@ pub const OBS_NAMES: [&str; OBS_DIM] = [
     "angular momentum x from the release gyro and the attitude estimate, front half axes, kg m²/s [estimate]",
     "angular momentum y from the release gyro and the attitude estimate, front half axes, kg m²/s [estimate]",
     "angular momentum z from the release gyro and the attitude estimate, front half axes, kg m²/s [estimate]",
+    "release side, +1 or -1: the sign of the gravity direction y at release, front half axes [estimate]",
 ];
 
 /// Whether observation element `i` is one the robot has on board
@@ -107,6 +110,7 @@ pub const MIRROR_OBS_SIGN: [f32; OBS_DIM] = [
     -1.0, 1.0, -1.0, // angular momentum (axial), front axes
     1.0,  // height estimate
     -1.0, 1.0, -1.0, // angular momentum estimate (axial), front axes
+    -1.0, // release side: the sign of a polar y
 ];
 
 /// The mirror symmetry acting on an action: the twist rates reversed.
@@ -169,6 +173,11 @@ pub struct ObservedState {
     /// The firmware's angular momentum estimate, front half's axes, kg m²/s
     /// ([`crate::sensors::Sensors::measure`] sets it).
     pub estimated_front_momentum: Vector3<f64>,
+    /// The firmware's release side, +1 or −1: the sign of the front
+    /// gravity direction's y as it measured it at release
+    /// ([`crate::sensors::Sensors::measure`] sets it). Its mirror image is
+    /// the other side, so a policy can fly every release as one of side +1.
+    pub release_side: f64,
 }
 
 /// The observation vector of [`OBS_NAMES`].
@@ -208,6 +217,7 @@ pub fn pack_observation(s: &ObservedState) -> [f32; OBS_DIM] {
         s.estimated_front_momentum.x as f32,
         s.estimated_front_momentum.y as f32,
         s.estimated_front_momentum.z as f32,
+        s.release_side as f32,
     ]
 }
 
@@ -231,7 +241,8 @@ pub const ANGULAR_MOMENTUM_RANGE: f32 = 5.0;
 ///   rest); vertical velocity: ± g `t_max_s`;
 /// * angular momentum: ± [`ANGULAR_MOMENTUM_RANGE`];
 /// * the height estimate: from 0 to the highest release and its range error;
-/// * the angular momentum estimate: ± [`ANGULAR_MOMENTUM_RANGE`].
+/// * the angular momentum estimate: ± [`ANGULAR_MOMENTUM_RANGE`];
+/// * the release side: ± 1.
 ///
 /// An impact can force the joints past their servo's rate and (rapier's
 /// soft) joint limits, and bounce the robot: with a landing those bounds are
@@ -269,6 +280,7 @@ pub fn observation_space(
         -am, -am, -am, // angular momentum
         0.0, // height estimate
         -am, -am, -am, // angular momentum estimate
+        -1.0, // release side
     ];
     #[rustfmt::skip]
     let high: [f32; OBS_DIM] = [
@@ -280,6 +292,7 @@ pub fn observation_space(
         am, am, am,
         h_est_max,
         am, am, am,
+        1.0,
     ];
     Space {
         low: low.to_vec(),
@@ -305,7 +318,9 @@ mod tests {
         assert_eq!(OBS_ANGULAR_MOMENTUM + 3, OBS_HEIGHT_ESTIMATE);
         assert_eq!(OBS_HEIGHT_ESTIMATE + 1, OBS_MOMENTUM_ESTIMATE);
         assert!(starts(OBS_MOMENTUM_ESTIMATE + 2, "angular momentum z from"));
-        assert_eq!(OBS_MOMENTUM_ESTIMATE + 3, OBS_DIM);
+        assert_eq!(OBS_MOMENTUM_ESTIMATE + 3, OBS_RELEASE_SIDE);
+        assert!(starts(OBS_RELEASE_SIDE, "release side"));
+        assert_eq!(OBS_RELEASE_SIDE + 1, OBS_DIM);
         // Every element is tagged: the sensor ones first, the estimates last.
         for (i, n) in OBS_NAMES.iter().enumerate() {
             let tag = match i {

@@ -22,11 +22,17 @@ fn the_paper_preset_observes_the_exact_state() {
     assert!(e.config().randomization.sensors.is_exact());
     e.reset(Some(3)).unwrap();
     assert_eq!(*e.sensor_errors(), SensorDraw::EXACT);
+    // The release side: the sign of the true gravity y at release.
+    let side = match e.true_state().front_gravity.y >= 0.0 {
+        true => 1.0,
+        false => -1.0,
+    };
     for _ in 0..40 {
         let s = e.step(&[0.3, -0.2, 0.9, 0.5, -0.7]).unwrap();
         let mut truth = e.true_state();
         // In free fall the height estimate is the centre of mass's height, exactly.
         truth.estimated_height_m = truth.com_height_m;
+        truth.release_side = side;
         let want = pack_observation(&truth);
         for (i, (o, w)) in s.obs.iter().zip(&want).enumerate() {
             let tol = if i == OBS_HEIGHT_ESTIMATE { 1e-6 } else { 0.0 };
