@@ -7,7 +7,7 @@ use candle_core::{Device, Tensor};
 use cat_env::table::{fly_table, Ending};
 use cat_env::CatEnv;
 use cat_env::{ActionMode, EnvConfig, Preset};
-use cat_env::{ACT_DIM, OBS_DIM, OBS_NAMES};
+use cat_env::{ACT_DIM, OBS_DIM, OBS_NAMES, OBS_RELEASE_SIDE};
 use cat_policies::export::*;
 use cat_policies::{LearnedPolicy, Policy};
 use cat_train::config::{ActorInputs, PpoConfig, RunConfig, TrainConfig};
@@ -16,12 +16,14 @@ use std::path::Path;
 use std::process::Command;
 
 /// A policy on the robot's own sensors, trained for a few updates (enough
-/// to leave the initial weights).
-fn policy() -> (LearnedPolicy, Trainer) {
+/// to leave the initial weights); `canonical`: one that flies every release
+/// as one of side +1.
+fn policy_of(canonical: bool) -> (LearnedPolicy, Trainer) {
     let cfg = PpoConfig {
         total_steps: 2048,
         num_steps: 256,
         actor_inputs: ActorInputs::Onboard,
+        canonical_side: canonical,
         ..PpoConfig::default()
     };
     let run = RunConfig {
@@ -37,6 +39,30 @@ fn policy() -> (LearnedPolicy, Trainer) {
         t.iterate().unwrap();
     }
     (t.policy().unwrap(), t)
+}
+
+/// The robust recipe's kind of policy: canonical.
+fn policy() -> (LearnedPolicy, Trainer) {
+    policy_of(true)
+}
+
+/// candle's actor on the observations, its actions in the robot's frame
+/// (mirrored back on a canonical policy's side −1).
+fn candle_actions(
+    p: &LearnedPolicy,
+    trainer: &Trainer,
+    obs: &[[f32; OBS_DIM]],
+) -> Vec<[f32; ACT_DIM]> {
+    let z: Vec<f32> = obs.iter().flat_map(|o| p.actor_input(o)).collect();
+    let zt = Tensor::from_vec(z, (obs.len(), p.actor_in.len()), &Device::Cpu).unwrap();
+    let rows: Vec<Vec<f32>> = trainer.net.actor_mean(&zt).unwrap().to_vec2().unwrap();
+    rows.iter()
+        .zip(obs)
+        .map(|(r, o)| {
+            let sign = p.canonical(o).1;
+            std::array::from_fn(|j| sign[j] * r[j])
+        })
+        .collect()
 }
 
 fn compile(compiler: &str, args: &[&str], src: &Path, out: &Path) {
@@ -166,7 +192,7 @@ fn table_header_compiles_replays_exactly_and_flies_like_the_policy() {
 
 /// The actor's raw inputs in an observation: what the firmware hands `policy_act`.
 fn actor_inputs(p: &LearnedPolicy, o: &[f32; OBS_DIM]) -> Vec<f32> {
-    p.actor_in.iter().map(|i| o[i.obs_index]).collect()
+    p.firmware_inputs().iter().map(|&i| o[i]).collect()
 }
 
 /// A few hundred observations along episodes of the robust preset, flown by `p`.
@@ -195,28 +221,39 @@ const SPAN: f32 = 0.15;
 
 #[test]
 fn c_actor_matches_candle_on_recorded_observations() {
-    let (p, trainer) = policy();
+    for canonical in [false, true] {
+        c_actor_matches_candle(canonical);
+    }
+}
+
+fn c_actor_matches_candle(canonical: bool) {
+    let (p, trainer) = policy_of(canonical);
     let obs = recorded_observations(&p);
     assert!(obs.len() > 300, "{}", obs.len());
+    // Both sides are flown, so a canonical actor's mirroring is exercised.
+    let sides = obs.iter().filter(|o| o[OBS_RELEASE_SIDE] < 0.0).count();
+    assert!(
+        sides > 50 && obs.len() - sides > 50,
+        "{sides} of {}",
+        obs.len()
+    );
     // candle's actor on the normalised observations, clipped as the firmware clips.
     assert!(p.is_onboard());
-    let z: Vec<f32> = obs.iter().flat_map(|o| p.actor_input(o)).collect();
-    let zt = Tensor::from_vec(z, (obs.len(), p.actor_in.len()), &Device::Cpu).unwrap();
-    let candle: Vec<Vec<f32>> = trainer.net.actor_mean(&zt).unwrap().to_vec2().unwrap();
+    let candle = candle_actions(&p, &trainer, &obs);
     let dir = tempfile::tempdir().unwrap();
     for int8 in [false, true] {
         let name = if int8 { "net_q8" } else { "net_f32" };
         let header = network_c(&p, int8, hashes(&p));
         // The header documents its input vector element by element, units and tags.
-        for (k, i) in p.actor_in.iter().enumerate() {
-            let line = format!(
-                "obs[{k:2}] (element {:2}) {}",
-                i.obs_index, OBS_NAMES[i.obs_index]
-            );
+        let firmware = p.firmware_inputs();
+        assert_eq!(firmware.len(), p.actor_in.len() + usize::from(canonical));
+        for (k, &j) in firmware.iter().enumerate() {
+            let line = format!("obs[{k:2}] (element {j:2}) {}", OBS_NAMES[j]);
             assert!(header.contains(&line), "{line}");
         }
+        assert_eq!(header.contains("cat_net_mirror_act"), canonical);
         let inputs = header.lines().filter(|l| l.starts_with(" *   obs["));
-        assert_eq!(inputs.clone().count(), p.actor_in.len());
+        assert_eq!(inputs.clone().count(), firmware.len());
         assert!(inputs.clone().all(|l| !l.ends_with("[privileged]")));
         std::fs::write(dir.path().join(format!("{name}.h")), header).unwrap();
         let main = dir.path().join(format!("{name}.c"));
@@ -275,7 +312,7 @@ fn c_actor_matches_candle_on_recorded_observations() {
         } else {
             candle
                 .iter()
-                .map(|r| std::array::from_fn(|j| r[j].clamp(-1.0, 1.0)))
+                .map(|r| r.map(|a| a.clamp(-1.0, 1.0)))
                 .collect()
         };
         // The comparison means something only if the actions vary: each
@@ -381,7 +418,7 @@ fn c_actors_run_on_the_robots_processor_in_qemu() {
     let mut header = format!(
         "#define CAT_OBS_COUNT {}\nstatic const float cat_obs[CAT_OBS_COUNT][{}] = {{\n",
         obs.len(),
-        p.actor_in.len()
+        p.firmware_inputs().len()
     );
     for o in &obs {
         let row: Vec<String> = actor_inputs(&p, o)
@@ -391,9 +428,7 @@ fn c_actors_run_on_the_robots_processor_in_qemu() {
         header += &format!("{{{}}},\n", row.join(", "));
     }
     std::fs::write(dir.path().join("obs.h"), header + "};\n").unwrap();
-    let z: Vec<f32> = obs.iter().flat_map(|o| p.actor_input(o)).collect();
-    let zt = Tensor::from_vec(z, (obs.len(), p.actor_in.len()), &Device::Cpu).unwrap();
-    let candle: Vec<Vec<f32>> = trainer.net.actor_mean(&zt).unwrap().to_vec2().unwrap();
+    let candle = candle_actions(&p, &trainer, &obs);
     let q8 = int8_policy(&p);
     for int8 in [false, true] {
         let name = if int8 { "net_q8.h" } else { "net_f32.h" };
@@ -413,7 +448,7 @@ fn c_actors_run_on_the_robots_processor_in_qemu() {
             .flat_map(|((c, o), cand)| {
                 let r: [f32; ACT_DIM] = match int8 {
                     true => q8.action_mean(o),
-                    false => std::array::from_fn(|j| cand[j]),
+                    false => *cand,
                 };
                 c.iter()
                     .zip(r)

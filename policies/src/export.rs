@@ -14,11 +14,15 @@
 //!   `policy_act(const float obs[CAT_NET_OBS_DIM], float act[5])`, `obs` the
 //!   actor's inputs (the checkpoint's `actor_inputs`, documented element by
 //!   element with units in the header), `act` the normalised command in
-//!   [−1, 1] (servo rate = act × `cat_net_rate_limit_rad_s`).
+//!   [−1, 1] (servo rate = act × `cat_net_rate_limit_rad_s`). A canonical
+//!   policy (`CheckpointMeta::canonical_side`) takes the release side as its
+//!   last input and mirrors the others and its command on side −1, as
+//!   [`LearnedPolicy::action_mean`] does.
 
 use crate::evaluate::{run_episode, Policy, RunOptions};
 use crate::learned::{Dense, LearnedPolicy, Mlp};
 use cat_env::{ActionMode, EnvConfig, FlightSummary, Preset, ServoTable, OBS_NAMES};
+use cat_env::{MIRROR_ACT_SIGN, MIRROR_OBS_SIGN};
 use std::fmt::Write as _;
 
 /// Rate-to-pulse mapping of a continuous-rotation hobby servo at 50 Hz:
@@ -290,7 +294,11 @@ pub fn network_flash_bytes(policy: &LearnedPolicy, int8: bool) -> usize {
     } else {
         0
     };
-    w * if int8 { 1 } else { 4 } + b * 4 + scales + 2 * policy.actor_in.len() * 4 + 5 * 4
+    let mirror = match policy.meta.canonical_side {
+        true => (policy.actor_in.len() + 5) * 4,
+        false => 0,
+    };
+    w * if int8 { 1 } else { 4 } + b * 4 + scales + 2 * policy.actor_in.len() * 4 + 5 * 4 + mirror
 }
 
 /// The actor and its normalisation as C99, with `policy_act`.
@@ -328,14 +336,22 @@ pub fn network_c(policy: &LearnedPolicy, int8: bool, hashes: (u64, u64)) -> Stri
         " * below 0, g = {} m/s^2; obs[i] is CatEnv's observation element j):",
         cat_env::flight::GRAVITY
     );
-    for (i, input) in policy.actor_in.iter().enumerate() {
-        let j = input.obs_index;
+    for (i, j) in policy.firmware_inputs().into_iter().enumerate() {
         let _ = writeln!(s, " *   obs[{i:2}] (element {j:2}) {}", OBS_NAMES[j]);
+    }
+    let canonical = m.canonical_side;
+    if canonical {
+        let _ = writeln!(s, " * Canonical: on a release of side -1 (the last input < 0) the actor reads the\n * mirror image of the other inputs (times cat_net_mirror_obs) and its command is\n * mirrored back (times cat_net_mirror_act): the robot's symmetry about its x-z plane.");
     }
     let _ = writeln!(s, " */");
     let _ = writeln!(s, "#ifndef CAT_POLICY_NET_H\n#define CAT_POLICY_NET_H\n\n#include <stdint.h>\n#include <math.h>\n");
     let n_in = policy.actor_in.len();
-    let _ = writeln!(s, "#define CAT_NET_OBS_DIM {n_in}");
+    let _ = writeln!(
+        s,
+        "#define CAT_NET_OBS_DIM {}",
+        policy.firmware_inputs().len()
+    );
+    let _ = writeln!(s, "#define CAT_NET_IN_DIM {n_in}");
     let _ = writeln!(s, "#define CAT_NET_ACT_DIM 5");
     let _ = writeln!(s, "#define CAT_NET_MODEL_HASH 0x{:016x}ull", hashes.0);
     let _ = writeln!(s, "#define CAT_NET_POLICY_HASH 0x{:016x}ull\n", hashes.1);
@@ -346,12 +362,12 @@ pub fn network_c(policy: &LearnedPolicy, int8: bool, hashes: (u64, u64)) -> Stri
         .collect();
     let _ = writeln!(
         s,
-        "static const float cat_net_obs_mean[CAT_NET_OBS_DIM] = {{{}}};",
+        "static const float cat_net_obs_mean[CAT_NET_IN_DIM] = {{{}}};",
         c_floats(policy.actor_in.iter().map(|i| i.mean as f32))
     );
     let _ = writeln!(
         s,
-        "static const float cat_net_obs_inv_std[CAT_NET_OBS_DIM] = {{{}}};",
+        "static const float cat_net_obs_inv_std[CAT_NET_IN_DIM] = {{{}}};",
         c_floats(inv_std)
     );
     let _ = writeln!(
@@ -364,6 +380,18 @@ pub fn network_c(policy: &LearnedPolicy, int8: bool, hashes: (u64, u64)) -> Stri
         "static const float cat_net_rate_limit_rad_s[CAT_NET_ACT_DIM] = {{{}}};\n",
         c_floats(m.model.servos.rate_limit_rad_s.iter().map(|v| *v as f32))
     );
+    if canonical {
+        let _ = writeln!(
+            s,
+            "static const float cat_net_mirror_obs[CAT_NET_IN_DIM] = {{{}}};",
+            c_floats(policy.actor_in.iter().map(|i| MIRROR_OBS_SIGN[i.obs_index]))
+        );
+        let _ = writeln!(
+            s,
+            "static const float cat_net_mirror_act[CAT_NET_ACT_DIM] = {{{}}};\n",
+            c_floats(MIRROR_ACT_SIGN.iter().copied())
+        );
+    }
     let inertia = cat_env::sensors::release_inertia(&m.model, &cat_env::Release::paper().shape_rad);
     let _ = writeln!(
         s,
@@ -432,10 +460,17 @@ pub fn network_c(policy: &LearnedPolicy, int8: bool, hashes: (u64, u64)) -> Stri
         "\nstatic void policy_act(const float obs[CAT_NET_OBS_DIM], float act[CAT_NET_ACT_DIM]) {{"
     );
     let _ = writeln!(s, "    float a[{max_w}], b[{max_w}];\n    int i, o;");
-    let _ = writeln!(s, "    for (i = 0; i < CAT_NET_OBS_DIM; ++i) {{");
+    if canonical {
+        let _ = writeln!(s, "    const int mirror = obs[CAT_NET_IN_DIM] < 0.0f;");
+    }
+    let _ = writeln!(s, "    for (i = 0; i < CAT_NET_IN_DIM; ++i) {{");
+    let x = match canonical {
+        true => "(mirror ? cat_net_mirror_obs[i] * obs[i] : obs[i])",
+        false => "obs[i]",
+    };
     let _ = writeln!(
         s,
-        "        float z = (obs[i] - cat_net_obs_mean[i]) * cat_net_obs_inv_std[i];"
+        "        float z = ({x} - cat_net_obs_mean[i]) * cat_net_obs_inv_std[i];"
     );
     let _ = writeln!(s, "        a[i] = z > cat_net_obs_clip ? cat_net_obs_clip : (z < -cat_net_obs_clip ? -cat_net_obs_clip : z);\n    }}");
     let last = policy.actor.layers.len() - 1;
@@ -462,6 +497,9 @@ pub fn network_c(policy: &LearnedPolicy, int8: bool, hashes: (u64, u64)) -> Stri
                 s,
                 "        {{\n            float y = cat_net_b{k}[o] + {scaled};"
             );
+            if canonical {
+                let _ = writeln!(s, "            y = mirror ? cat_net_mirror_act[o] * y : y;");
+            }
             let _ = writeln!(s, "            act[o] = y > 1.0f ? 1.0f : (y < -1.0f ? -1.0f : y);\n        }}\n    }}");
         }
     }

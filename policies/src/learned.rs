@@ -15,7 +15,7 @@
 //! while collecting, so evaluation and training see the same network.
 
 use cat_env::RobotModel;
-use cat_env::{ACT_DIM, OBS_DIM, OBS_NAMES};
+use cat_env::{ACT_DIM, MIRROR_ACT_SIGN, MIRROR_OBS_SIGN, OBS_DIM, OBS_NAMES, OBS_RELEASE_SIDE};
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -59,6 +59,13 @@ pub struct CheckpointMeta {
     /// state). Empty: every one of `obs_names`.
     #[serde(default)]
     pub critic_inputs: Vec<String>,
+    /// Fly every release as one of side +1: on a release of side −1
+    /// (`cat_env::OBS_RELEASE_SIDE`) both networks read the mirrored
+    /// observation (`cat_env::MIRROR_OBS_SIGN`) and the actions are mirrored
+    /// back (`cat_env::MIRROR_ACT_SIGN`), an exact symmetry of the robot.
+    /// False in checkpoints written before it.
+    #[serde(default)]
+    pub canonical_side: bool,
     pub act_dim: usize,
     /// Hidden layer widths of actor and critic.
     pub hidden: Vec<usize>,
@@ -390,6 +397,16 @@ impl CheckpointMeta {
         }
     }
 
+    /// What the robot hands the actor, by name: its inputs, then, for a
+    /// canonical policy, the release side that decides the mirroring.
+    pub fn firmware_input_names(&self) -> Vec<String> {
+        let mut names = self.actor_input_names();
+        if self.canonical_side {
+            names.push(OBS_NAMES[OBS_RELEASE_SIDE].to_string());
+        }
+        names
+    }
+
     /// The critic's inputs by name (see `critic_inputs`).
     pub fn critic_input_names(&self) -> Vec<String> {
         match self.critic_inputs.is_empty() {
@@ -456,26 +473,61 @@ fn gather(inputs: &[Input], obs: &[f32; OBS_DIM], clip: f64) -> Vec<f32> {
         .collect()
 }
 
+/// Whether a policy with `canonical_side` mirrors this observation: a
+/// release of side −1.
+pub fn mirrors(canonical_side: bool, obs: &[f32; OBS_DIM]) -> bool {
+    canonical_side && obs[OBS_RELEASE_SIDE] < 0.0
+}
+
+/// The observation the networks read (see `canonical_side`), and the signs
+/// that take their actions back to the robot's.
+pub fn canonical(canonical_side: bool, obs: &[f32; OBS_DIM]) -> ([f32; OBS_DIM], [f32; ACT_DIM]) {
+    match mirrors(canonical_side, obs) {
+        false => (*obs, [1.0; ACT_DIM]),
+        true => (
+            std::array::from_fn(|i| MIRROR_OBS_SIGN[i] * obs[i]),
+            MIRROR_ACT_SIGN,
+        ),
+    }
+}
+
 impl LearnedPolicy {
+    /// The observation the networks read, and the signs back (see `canonical_side`).
+    pub fn canonical(&self, obs: &[f32; OBS_DIM]) -> ([f32; OBS_DIM], [f32; ACT_DIM]) {
+        canonical(self.meta.canonical_side, obs)
+    }
+
     /// The actor's input vector of an observation: gathered and normalised.
     pub fn actor_input(&self, obs: &[f32; OBS_DIM]) -> Vec<f32> {
-        gather(&self.actor_in, obs, self.meta.obs_clip)
+        gather(&self.actor_in, &self.canonical(obs).0, self.meta.obs_clip)
     }
 
     /// The critic's input vector of an observation.
     pub fn critic_input(&self, obs: &[f32; OBS_DIM]) -> Vec<f32> {
-        gather(&self.critic_in, obs, self.meta.obs_clip)
+        gather(&self.critic_in, &self.canonical(obs).0, self.meta.obs_clip)
     }
 
-    /// The mean action (normalised, not yet clipped to [−1, 1]).
+    /// The mean action (normalised, not yet clipped to [−1, 1]), in the robot's frame.
     pub fn action_mean(&self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
         let a = self.actor.forward(&self.actor_input(obs));
-        std::array::from_fn(|j| a[j])
+        let sign = self.canonical(obs).1;
+        std::array::from_fn(|j| sign[j] * a[j])
     }
 
     /// The critic's value estimate.
     pub fn value(&self, obs: &[f32; OBS_DIM]) -> f32 {
         self.critic.forward(&self.critic_input(obs))[0]
+    }
+
+    /// What the robot hands the actor (`policy_act`'s `obs` in the exported
+    /// C), as indices into the observation: the actor's inputs, then, for a
+    /// canonical policy, the release side.
+    pub fn firmware_inputs(&self) -> Vec<usize> {
+        let mut v: Vec<usize> = self.actor_in.iter().map(|i| i.obs_index).collect();
+        if self.meta.canonical_side {
+            v.push(OBS_RELEASE_SIDE);
+        }
+        v
     }
 
     /// Whether the actor reads only what the robot has on board.
@@ -797,6 +849,7 @@ mod tests {
             obs_names: vec![],
             actor_inputs: vec![],
             critic_inputs: vec![],
+            canonical_side: false,
             act_dim: ACT_DIM,
             hidden: vec![8, 8],
             activation: "tanh".into(),
@@ -828,6 +881,36 @@ mod tests {
             },
         )
         .unwrap()
+    }
+
+    #[test]
+    fn a_canonical_policy_flies_the_other_side_as_its_mirror_image() {
+        let mut p = tiny_policy();
+        p.meta.canonical_side = true;
+        let plain = LearnedPolicy {
+            meta: CheckpointMeta {
+                canonical_side: false,
+                ..p.meta.clone()
+            },
+            ..p.clone()
+        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..20 {
+            let mut obs: [f32; OBS_DIM] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+            obs[OBS_RELEASE_SIDE] = 1.0;
+            // The mirror image: a release of side -1.
+            let twin: [f32; OBS_DIM] = std::array::from_fn(|i| MIRROR_OBS_SIGN[i] * obs[i]);
+            assert_eq!(twin[OBS_RELEASE_SIDE], -1.0);
+            let (a, b) = (p.action_mean(&obs), p.action_mean(&twin));
+            let mirrored: [f32; ACT_DIM] = std::array::from_fn(|j| MIRROR_ACT_SIGN[j] * a[j]);
+            assert_eq!(b, mirrored);
+            assert_eq!(p.value(&twin), p.value(&obs));
+            assert_eq!(p.actor_input(&twin), p.actor_input(&obs));
+            // Side +1 is flown as it is; without the flag, side -1 is too.
+            assert_eq!(plain.action_mean(&obs), a);
+            assert_ne!(plain.action_mean(&twin), b);
+        }
     }
 
     #[test]

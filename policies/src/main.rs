@@ -1006,13 +1006,13 @@ fn run(cli: Cli) -> Result<()> {
 
 /// `v` with a learned policy's `"actor_inputs"`: the observation elements
 /// its actor reads, by name, each tagged `[sensor]`, `[estimate]` or
-/// `[privileged]`.
+/// `[privileged]` (a canonical policy's release side last).
 fn with_actor_inputs(
     mut v: serde_json::Value,
     meta: Option<&cat_policies::learned::CheckpointMeta>,
 ) -> serde_json::Value {
     if let (Some(m), serde_json::Value::Object(o)) = (meta, &mut v) {
-        o.insert("actor_inputs".into(), m.actor_input_names().into());
+        o.insert("actor_inputs".into(), m.firmware_input_names().into());
     }
     v
 }

@@ -35,6 +35,7 @@ fn checkpoint(dir: &Path, preset: Preset) {
         obs_names: vec![],
         actor_inputs: vec![],
         critic_inputs: vec![],
+        canonical_side: false,
         act_dim: ACT_DIM,
         hidden: vec![4, 4],
         activation: "tanh".into(),

@@ -64,6 +64,13 @@ pub struct PpoConfig {
     #[arg(long, value_enum, default_value_t = ActorInputs::Full)]
     #[serde(default)]
     pub actor_inputs: ActorInputs,
+    /// Fly every release as one of side +1 (`CheckpointMeta::canonical_side`):
+    /// on the other side the networks read the mirror image and the actions
+    /// are mirrored back, so one half of the releases teaches both. False
+    /// (the `paper` default): its one release has no side to speak of.
+    #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
+    #[serde(default)]
+    pub canonical_side: bool,
     /// Shards of each minibatch, whose gradients are computed in parallel
     /// (on `--threads`) and summed in shard order: the result depends on the
     /// shard count, never on the thread count. 1: the `paper` run's
@@ -93,7 +100,9 @@ pub enum ActorInputs {
     /// Every `[sensor]` and `[privileged]` element: the exact state.
     #[default]
     Full,
-    /// The `[sensor]` and `[estimate]` elements: what the robot has on board.
+    /// The `[sensor]` and `[estimate]` elements: what the robot has on board,
+    /// but the release side, which the actor of a canonical policy always
+    /// reads as +1 and any other reads through its mirror-odd inputs.
     Onboard,
 }
 
@@ -104,7 +113,7 @@ impl ActorInputs {
         (0..cat_env::OBS_DIM)
             .filter(|&i| match self {
                 ActorInputs::Full => !estimate(i),
-                ActorInputs::Onboard => cat_env::is_onboard(i),
+                ActorInputs::Onboard => cat_env::is_onboard(i) && i != cat_env::OBS_RELEASE_SIDE,
             })
             .collect()
     }

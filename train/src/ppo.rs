@@ -173,6 +173,7 @@ impl Trainer {
             obs_names: names((0..OBS_DIM).collect()),
             actor_inputs: names(inputs.actor()),
             critic_inputs: names(inputs.critic()),
+            canonical_side: self.cfg.ppo.canonical_side,
             act_dim: ACT_DIM,
             hidden: vec![hidden, hidden],
             activation: "tanh".into(),
@@ -252,6 +253,9 @@ impl Trainer {
             let mut r = EnvRollout::default();
             for _ in 0..t_len {
                 let o: [f32; OBS_DIM] = obs_row.try_into().expect("rows are OBS_DIM long");
+                // The networks' frame: the mirror image on a canonical
+                // policy's other side; `sign` takes the action back.
+                let (o, sign) = policy.canonical(&o);
                 let (za, zc) = (policy.actor_input(&o), policy.critic_input(&o));
                 let mean = policy.actor.forward(&za);
                 let mut step = EnvStep {
@@ -265,7 +269,7 @@ impl Trainer {
                 for j in 0..ACT_DIM {
                     let e: f32 = StandardNormal.sample(&mut rng);
                     step.action[j] = mean[j] + std[j] * e;
-                    action[j] = step.action[j].clamp(-1.0, 1.0);
+                    action[j] = sign[j] * step.action[j].clamp(-1.0, 1.0);
                     step.log_prob += -0.5 * e * e - policy.log_std[j] - 0.5 * log_2pi;
                 }
                 let s = env.step(&action)?;
