@@ -42,8 +42,11 @@ fn main() -> Result<()> {
     let precise20 = group("precise_weight20_seed")?;
     let precise20_energy2 = group("precise_weight20_energy2_")?;
     let steps24m = group("steps24m_seed")?;
+    let canonical = group("canonical_seed")?;
     let others = points(&abl, |n| {
-        !n.starts_with("precise_weight") && !n.starts_with("steps24m")
+        !["precise_weight", "steps24m", "canonical"]
+            .iter()
+            .any(|p| n.starts_with(p))
     })?;
     let oracle = {
         let text = std::fs::read_to_string("results/robust_oracle.csv")?;
@@ -76,7 +79,8 @@ fn main() -> Result<()> {
             series("sharp term 5 (the recipe before), seeds 1-5", &before),
             series("sharp term 20, seeds 1-5", &precise20),
             series("sharp term 20, energy to 2/J, seed 1", &precise20_energy2),
-            series("the recipe at 24M steps, seeds 1-3", &steps24m),
+            series("the recipe at 24M steps, seeds 1-5", &steps24m),
+            series("the recipe, canonical side, seeds 1-5", &canonical),
             series(
                 "other one-change runs of the recipe before (ablation/)",
                 &others,
