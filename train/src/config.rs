@@ -66,8 +66,9 @@ pub struct PpoConfig {
     pub actor_inputs: ActorInputs,
     /// Fly every release as one of side +1 (`CheckpointMeta::canonical_side`):
     /// on the other side the networks read the mirror image and the actions
-    /// are mirrored back, so one half of the releases teaches both. False
-    /// (the `paper` default): its one release has no side to speak of.
+    /// are mirrored back, so one half of the releases teaches both. Off in
+    /// both presets: `paper` has one release, and on `robust` seeds 1-5 it
+    /// gave 85.7 % against 86.5 % (docs/training.md, The canonical side).
     #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
     #[serde(default)]
     pub canonical_side: bool,
