@@ -40,13 +40,19 @@ fn main() -> Result<()> {
     let group = |prefix: &'static str| points(&abl, move |n| n.starts_with(prefix));
     let before = group("precise_weight5_seed")?;
     let precise20 = group("precise_weight20_seed")?;
-    let precise20_energy2 = group("precise_weight20_energy2_")?;
     let steps24m = group("steps24m_seed")?;
     let canonical = group("canonical_seed")?;
+    let canonical24m = group("canonical_steps24m_seed")?;
+    // Every other run: one seed of one change each.
     let others = points(&abl, |n| {
-        !["precise_weight", "steps24m", "canonical"]
-            .iter()
-            .any(|p| n.starts_with(p))
+        ![
+            "precise_weight5_",
+            "precise_weight20_seed",
+            "steps24m",
+            "canonical",
+        ]
+        .iter()
+        .any(|p| n.starts_with(p))
     })?;
     let oracle = {
         let text = std::fs::read_to_string("results/robust_oracle.csv")?;
@@ -78,13 +84,10 @@ fn main() -> Result<()> {
             series("the recipe (sharp term 40), seeds 1-5", &recipe),
             series("sharp term 5 (the recipe before), seeds 1-5", &before),
             series("sharp term 20, seeds 1-5", &precise20),
-            series("sharp term 20, energy to 2/J, seed 1", &precise20_energy2),
             series("the recipe at 24M steps, seeds 1-5", &steps24m),
             series("the recipe, canonical side, seeds 1-5", &canonical),
-            series(
-                "other one-change runs of the recipe before (ablation/)",
-                &others,
-            ),
+            series("canonical side and 24M steps, seeds 1-3", &canonical24m),
+            series("other single runs (ablation/README.md)", &others),
             series(
                 "oracle: a table per release, exact state (mean E of its successes)",
                 &oracle,
