@@ -277,8 +277,10 @@ impl Sensors {
             .world_momentum
             .get_or_insert_with(|| believed * (inertia * m.front_gyro));
         m.estimated_front_momentum = believed.transpose() * world;
-        let side = if m.front_gravity.y >= 0.0 { 1.0 } else { -1.0 };
-        m.release_side = *self.release_side.get_or_insert(side);
+        let y = m.front_gravity.y;
+        m.release_side = *self
+            .release_side
+            .get_or_insert_with(|| if y >= 0.0 { 1.0 } else { -1.0 });
         m
     }
 

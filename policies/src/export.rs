@@ -336,7 +336,8 @@ pub fn network_c(policy: &LearnedPolicy, int8: bool, hashes: (u64, u64)) -> Stri
         " * below 0, g = {} m/s^2; obs[i] is CatEnv's observation element j):",
         cat_env::flight::GRAVITY
     );
-    for (i, j) in policy.firmware_inputs().into_iter().enumerate() {
+    let firmware = policy.firmware_inputs();
+    for (i, &j) in firmware.iter().enumerate() {
         let _ = writeln!(s, " *   obs[{i:2}] (element {j:2}) {}", OBS_NAMES[j]);
     }
     let canonical = m.canonical_side;
@@ -346,11 +347,7 @@ pub fn network_c(policy: &LearnedPolicy, int8: bool, hashes: (u64, u64)) -> Stri
     let _ = writeln!(s, " */");
     let _ = writeln!(s, "#ifndef CAT_POLICY_NET_H\n#define CAT_POLICY_NET_H\n\n#include <stdint.h>\n#include <math.h>\n");
     let n_in = policy.actor_in.len();
-    let _ = writeln!(
-        s,
-        "#define CAT_NET_OBS_DIM {}",
-        policy.firmware_inputs().len()
-    );
+    let _ = writeln!(s, "#define CAT_NET_OBS_DIM {}", firmware.len());
     let _ = writeln!(s, "#define CAT_NET_IN_DIM {n_in}");
     let _ = writeln!(s, "#define CAT_NET_ACT_DIM 5");
     let _ = writeln!(s, "#define CAT_NET_MODEL_HASH 0x{:016x}ull", hashes.0);

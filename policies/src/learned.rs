@@ -473,28 +473,18 @@ fn gather(inputs: &[Input], obs: &[f32; OBS_DIM], clip: f64) -> Vec<f32> {
         .collect()
 }
 
-/// Whether a policy with `canonical_side` mirrors this observation: a
-/// release of side −1.
-pub fn mirrors(canonical_side: bool, obs: &[f32; OBS_DIM]) -> bool {
-    canonical_side && obs[OBS_RELEASE_SIDE] < 0.0
-}
-
-/// The observation the networks read (see `canonical_side`), and the signs
-/// that take their actions back to the robot's.
-pub fn canonical(canonical_side: bool, obs: &[f32; OBS_DIM]) -> ([f32; OBS_DIM], [f32; ACT_DIM]) {
-    match mirrors(canonical_side, obs) {
-        false => (*obs, [1.0; ACT_DIM]),
-        true => (
-            std::array::from_fn(|i| MIRROR_OBS_SIGN[i] * obs[i]),
-            MIRROR_ACT_SIGN,
-        ),
-    }
-}
-
 impl LearnedPolicy {
-    /// The observation the networks read, and the signs back (see `canonical_side`).
+    /// The observation the networks read (see `canonical_side`: the mirror
+    /// image on a release of side −1), and the signs that take their actions
+    /// back to the robot's.
     pub fn canonical(&self, obs: &[f32; OBS_DIM]) -> ([f32; OBS_DIM], [f32; ACT_DIM]) {
-        canonical(self.meta.canonical_side, obs)
+        match self.meta.canonical_side && obs[OBS_RELEASE_SIDE] < 0.0 {
+            false => (*obs, [1.0; ACT_DIM]),
+            true => (
+                std::array::from_fn(|i| MIRROR_OBS_SIGN[i] * obs[i]),
+                MIRROR_ACT_SIGN,
+            ),
+        }
     }
 
     /// The actor's input vector of an observation: gathered and normalised.
@@ -509,8 +499,10 @@ impl LearnedPolicy {
 
     /// The mean action (normalised, not yet clipped to [−1, 1]), in the robot's frame.
     pub fn action_mean(&self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
-        let a = self.actor.forward(&self.actor_input(obs));
-        let sign = self.canonical(obs).1;
+        let (o, sign) = self.canonical(obs);
+        let a = self
+            .actor
+            .forward(&gather(&self.actor_in, &o, self.meta.obs_clip));
         std::array::from_fn(|j| sign[j] * a[j])
     }
 
