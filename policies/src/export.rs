@@ -20,7 +20,8 @@
 //!   [`LearnedPolicy::action_mean`] does.
 
 use crate::evaluate::{run_episode, Policy, RunOptions};
-use crate::learned::{Dense, LearnedPolicy, Mlp};
+use crate::learned::LearnedPolicy;
+use crate::mlp::{Dense, Mlp};
 use cat_env::{ActionMode, EnvConfig, FlightSummary, Preset, ServoTable, OBS_NAMES};
 use cat_env::{MIRROR_ACT_SIGN, MIRROR_OBS_SIGN};
 use std::fmt::Write as _;

@@ -3,7 +3,8 @@
 //! * [`evaluate`]: the [`Policy`] trait, the one episode runner, many releases
 //!   in parallel and their statistics, the eval CSV.
 //! * [`paper`]: the paper's hand-tuned schedule and its family.
-//! * [`learned`]: learned policies: the checkpoint format, host inference.
+//! * [`learned`]: learned policies: the checkpoint format, the networks' inputs.
+//! * [`mlp`]: the host's dense tanh networks, portable and AVX, the same bits.
 //! * [`expf`]: glibc's `expf`, bit for bit, eight at a time (the tanh's exp).
 //! * [`theory`]: the paper's closed-form Section II model.
 //! * [`sweep`]: the paper's Section III studies on the exact model.
@@ -22,6 +23,7 @@ pub mod evaluate;
 pub mod expf;
 pub mod export;
 pub mod learned;
+pub mod mlp;
 pub mod optimize;
 pub mod paper;
 pub mod plot;
