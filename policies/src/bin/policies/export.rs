@@ -1,0 +1,125 @@
+//! `policies export`: a trained policy for the robot's STM32 firmware, as a C
+//! header (the closed-loop actor, float or int8, or an open-loop table), a
+//! CSV or JSON.
+
+use anyhow::{Context, Result};
+use cat_env::Preset;
+use cat_policies::LearnedPolicy;
+use clap::{Args, ValueEnum};
+use std::path::PathBuf;
+
+/// Export a trained policy for the robot's STM32 firmware.
+#[derive(Args)]
+pub struct ExportArgs {
+    /// A run folder of `train` (or one of its checkpoint folders).
+    #[arg(long)]
+    policy: PathBuf,
+    /// What to write.
+    #[arg(long, value_enum)]
+    format: ExportFormat,
+    /// Output file (written atomically).
+    #[arg(long)]
+    out: PathBuf,
+    /// Flash budget of the open-loop table arrays, bytes.
+    #[arg(long, default_value_t = 1024)]
+    flash_budget: usize,
+    /// Emit hobby-servo pulse widths too: pulse centre, µs (needs --pulse-us-per-rad-s).
+    #[arg(long, requires = "pulse_us_per_rad_s")]
+    pulse_center_us: Option<f64>,
+    /// Pulse width per rad/s of servo rate, µs.
+    #[arg(long, requires = "pulse_center_us")]
+    pulse_us_per_rad_s: Option<f64>,
+    /// Shortest and longest pulse, µs.
+    #[arg(long, default_value_t = 1000.0)]
+    pulse_min_us: f64,
+    #[arg(long, default_value_t = 2000.0)]
+    pulse_max_us: f64,
+    /// With --format c, csv or json: write the table of the policy's episode
+    /// on the model's exact drop even though the policy was trained on
+    /// randomised releases (flown open loop, it succeeds on that release only).
+    #[arg(long)]
+    open_loop: bool,
+}
+
+/// The firmware export's formats.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ExportFormat {
+    /// The open-loop table as a C99 header.
+    C,
+    /// The open-loop table as the CSV `eval --policy table:` reads.
+    Csv,
+    /// The open-loop table as JSON.
+    Json,
+    /// The closed-loop actor in C, float32.
+    CNet,
+    /// The closed-loop actor in C, int8 weights.
+    CNetInt8,
+}
+
+/// Write the export the arguments ask for.
+pub fn run(args: ExportArgs) -> Result<()> {
+    let ExportArgs {
+        policy,
+        format,
+        out,
+        flash_budget,
+        pulse_center_us,
+        pulse_us_per_rad_s,
+        pulse_min_us,
+        pulse_max_us,
+        open_loop,
+    } = args;
+    use cat_policies::export::*;
+    anyhow::ensure!(
+        pulse_min_us > 0.0 && pulse_min_us < pulse_max_us && pulse_max_us <= 20_000.0,
+        "--pulse-min-us = {pulse_min_us} and --pulse-max-us = {pulse_max_us} must satisfy 0 < min < max <= 20000 (a 50 Hz frame)"
+    );
+    if let (Some(c), Some(k)) = (pulse_center_us, pulse_us_per_rad_s) {
+        anyhow::ensure!(
+            (pulse_min_us..=pulse_max_us).contains(&c),
+            "--pulse-center-us = {c} must be within [--pulse-min-us, --pulse-max-us]"
+        );
+        anyhow::ensure!(
+            k.is_finite() && k != 0.0 && k.abs() <= 1e4,
+            "--pulse-us-per-rad-s = {k} must be finite, non-zero and at most 1e4 in size"
+        );
+    }
+    let p = LearnedPolicy::load(&policy)
+        .with_context(|| format!("loading the policy of {}", policy.display()))?;
+    let table_format = matches!(
+        format,
+        ExportFormat::C | ExportFormat::Csv | ExportFormat::Json
+    );
+    anyhow::ensure!(
+        !table_format || p.meta.preset == Preset::Paper || open_loop,
+        "{} was trained on `{}` releases: its table (one episode, on the exact drop, flown open loop) does not do what the policy does; export the closed-loop actor with --format c-net or c-net-int8, or ask for that table with --open-loop",
+        policy.display(),
+        p.meta.preset
+    );
+    let h = hashes(&p);
+    let period = 1.0 / p.meta.control_hz;
+    let pulse = pulse_center_us
+        .zip(pulse_us_per_rad_s)
+        .map(|(c, k)| PulseMapping {
+            center_us: c,
+            us_per_rad_s: k,
+            min_us: pulse_min_us,
+            max_us: pulse_max_us,
+        });
+    let text = match format {
+        ExportFormat::CNet => network_c(&p, false, h),
+        ExportFormat::CNetInt8 => network_c(&p, true, h),
+        ExportFormat::C | ExportFormat::Csv | ExportFormat::Json => {
+            let (table, _) = open_loop_table(&p)?;
+            match format {
+                ExportFormat::C => table_header_c(&table, period, h, pulse.as_ref(), flash_budget)?,
+                ExportFormat::Csv => quantized(&table).to_csv_string(),
+                _ => table_json(&table, period, h),
+            }
+        }
+    };
+    cat_env::io::write_atomic(&out, text.as_bytes())
+        .with_context(|| format!("writing {}", out.display()))?;
+    eprintln!("wrote {}", out.display());
+    Ok(())
+}

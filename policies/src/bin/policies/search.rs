@@ -1,0 +1,198 @@
+//! `policies tune-paper` and `policies optimize`: the searches for the
+//! cheapest successful open-loop schedule, in the paper's family or as a
+//! whole table.
+
+use crate::flags::{bounded, Common, SearchArgs};
+use crate::output::print_found;
+use anyhow::Result;
+use cat_env::landing::LandingConfig;
+use cat_env::{Release, ServoTable};
+use cat_policies::optimize::{
+    land_in_rapier, optimize_from_nothing, optimize_table, OptimizeConfig,
+};
+use cat_policies::search::TuneConfig;
+use clap::Args;
+use std::path::PathBuf;
+
+/// Search the paper's family of schedules for the cheapest successful landing.
+#[derive(Args)]
+pub struct TunePaperArgs {
+    /// Independent restarts of the search.
+    #[arg(long, default_value_t = 12)]
+    restarts: usize,
+    /// Evaluations per restart.
+    #[arg(long, default_value_t = 1500)]
+    evals: usize,
+    #[command(flatten)]
+    search: SearchArgs,
+    #[command(flatten)]
+    common: Common,
+}
+
+/// CMA-ES on the open-loop table itself (a row per 20 ms), from the best tune-paper schedule.
+#[derive(Args)]
+pub struct OptimizeArgs {
+    /// Total release evaluations (about 0.1 ms each; the default takes about 140 s on 2 cores).
+    #[arg(long, default_value_t = 800_000)]
+    evals: usize,
+    /// Polish this table only, instead of searching from nothing (restarts on smooth tables, then the polish).
+    #[arg(long)]
+    start: Option<PathBuf>,
+    /// Roll of the release away from upside down, degrees (the robust preset's attitudes: ±45).
+    #[arg(long, default_value_t = 0.0)]
+    roll: f64,
+    /// Pitch of the release, degrees (robust: ±20).
+    #[arg(long, default_value_t = 0.0)]
+    pitch: f64,
+    /// Write the convergence (evaluations, best cost in J) as CSV here.
+    #[arg(long)]
+    convergence: Option<PathBuf>,
+    /// Also stop every servo by touch-down, then land the table in rapier3d for 1 s
+    /// (servos holding, default stall torque) and report whether it ends on its feet.
+    #[arg(long)]
+    land: bool,
+    /// With --land: the servos' stall torque in the rapier check, N m (1: a 52 g standard servo).
+    #[arg(long, default_value_t = LandingConfig::default().stall_torque_nm, requires = "land")]
+    land_stall_torque: f64,
+    /// Row period of the table, s.
+    #[arg(long, default_value_t = 0.02)]
+    period: f64,
+    #[command(flatten)]
+    search: SearchArgs,
+    #[command(flatten)]
+    common: Common,
+}
+
+/// The model's release from a centre-of-mass height of `height_m`.
+fn drop_release(height_m: f64) -> Release {
+    Release {
+        com_height_m: height_m,
+        ..Release::paper()
+    }
+}
+
+/// Search the paper's family and print the best schedule.
+pub fn tune_paper(args: TunePaperArgs) -> Result<()> {
+    let TunePaperArgs {
+        restarts,
+        evals,
+        search:
+            SearchArgs {
+                tilt,
+                seed,
+                out,
+                height,
+                json,
+            },
+        common,
+    } = args;
+    anyhow::ensure!(
+        (1..=1000).contains(&restarts) && (1..=10_000_000).contains(&evals),
+        "--restarts = {restarts} must be in [1, 1000] and --evals = {evals} in [1, 10000000]"
+    );
+    bounded("tilt", tilt, 0.0, 180.0)?;
+    bounded("height", height, 0.1, 100.0)?;
+    let model = common.model()?;
+    let cfg = TuneConfig {
+        tilt_deg: tilt,
+        restarts,
+        evals_per_restart: evals,
+        seed,
+        max_step_s: common.max_step,
+        release: drop_release(height),
+    };
+    let best = cat_policies::search::tune_paper(&model, &cfg)?;
+    if let Some(p) = &out {
+        best.table.save(p)?;
+        eprintln!("wrote {}", p.display());
+    }
+    if !json {
+        println!("{:#?}", best.schedule);
+    }
+    print_found(
+        &best,
+        tilt,
+        json,
+        Some(serde_json::to_value(best.schedule)?),
+        None,
+    )?;
+    Ok(())
+}
+
+/// Search the table itself and print the best one.
+pub fn optimize(args: OptimizeArgs) -> Result<()> {
+    let OptimizeArgs {
+        evals,
+        start,
+        roll,
+        pitch,
+        convergence,
+        land,
+        land_stall_torque,
+        period,
+        search:
+            SearchArgs {
+                tilt,
+                seed,
+                out,
+                height,
+                json,
+            },
+        common,
+    } = args;
+    anyhow::ensure!(
+        (1..=10_000_000).contains(&evals),
+        "--evals = {evals} must be in [1, 10000000]"
+    );
+    bounded("period", period, 1e-3, 1.0)?;
+    bounded("tilt", tilt, 0.0, 180.0)?;
+    bounded("height", height, 0.1, 100.0)?;
+    let model = common.model()?;
+    bounded("roll", roll, -180.0, 180.0)?;
+    bounded("land-stall-torque", land_stall_torque, 0.01, 100.0)?;
+    bounded("pitch", pitch, -90.0, 90.0)?;
+    let mut release = drop_release(height);
+    if roll != 0.0 || pitch != 0.0 {
+        // As the robust preset draws them: roll about world x, then pitch about y.
+        use cat_env::nalgebra::{UnitQuaternion, Vector3};
+        let (r, p) = (std::f64::consts::PI + roll.to_radians(), pitch.to_radians());
+        release.attitude = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), p)
+            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), r);
+    }
+    let cfg = OptimizeConfig {
+        tilt_deg: tilt,
+        evals,
+        period_s: period,
+        seed,
+        max_step_s: common.max_step,
+        release,
+        land,
+    };
+    let best = match start {
+        Some(p) => optimize_table(&model, &ServoTable::load(&p)?, &cfg)?,
+        None => optimize_from_nothing(&model, &cfg)?,
+    };
+    if let Some(p) = &convergence {
+        let mut csv = String::from("evaluations,best_cost_j\n");
+        for (n, c) in &best.convergence {
+            csv.push_str(&format!("{n},{c}\n"));
+        }
+        cat_env::io::write_atomic(p, csv.as_bytes())?;
+        eprintln!("wrote {}", p.display());
+    }
+    if let Some(p) = &out {
+        best.table.save(p)?;
+        eprintln!("wrote {}", p.display());
+    }
+    let landed = match land {
+        true => Some(land_in_rapier(
+            &model,
+            &best.table,
+            &cfg,
+            Some(land_stall_torque),
+        )?),
+        false => None,
+    };
+    print_found(&best, tilt, json, None, landed.as_ref())?;
+    Ok(())
+}
