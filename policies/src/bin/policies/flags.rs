@@ -3,7 +3,7 @@
 
 use anyhow::{bail, Context, Result};
 use cat_env::landing::{LandingConfig, LandingServos};
-use cat_env::{ActionMode, EnvConfig, Preset, RobotModel, ServoTable};
+use cat_env::{ActionMode, EnvConfig, Preset, Release, RobotModel, ServoTable};
 use cat_policies::learned::CheckpointMeta;
 use cat_policies::{LearnedPolicy, PaperSchedule, Policy};
 use clap::{Args, ValueEnum};
@@ -106,6 +106,18 @@ pub struct SearchArgs {
     /// Print one JSON object (the eval figures, feasibility and, for tune-paper, the parameters).
     #[arg(long)]
     pub json: bool,
+}
+
+impl SearchArgs {
+    /// The model's drop from `--height`, once `--tilt` and `--height` are checked.
+    pub fn checked_release(&self) -> Result<Release> {
+        bounded("tilt", self.tilt, 0.0, 180.0)?;
+        bounded("height", self.height, 0.1, 100.0)?;
+        Ok(Release {
+            com_height_m: self.height,
+            ..Release::paper()
+        })
+    }
 }
 
 /// The env config for flying a policy on `preset`: a learned policy (`meta`)

@@ -6,7 +6,7 @@ use crate::flags::{bounded, Common, SearchArgs};
 use crate::output::print_found;
 use anyhow::Result;
 use cat_env::landing::LandingConfig;
-use cat_env::{Release, ServoTable};
+use cat_env::ServoTable;
 use cat_policies::optimize::{
     land_in_rapier, optimize_from_nothing, optimize_table, OptimizeConfig,
 };
@@ -63,56 +63,40 @@ pub struct OptimizeArgs {
     common: Common,
 }
 
-/// The model's release from a centre-of-mass height of `height_m`.
-fn drop_release(height_m: f64) -> Release {
-    Release {
-        com_height_m: height_m,
-        ..Release::paper()
-    }
-}
-
 /// Search the paper's family and print the best schedule.
 pub fn tune_paper(args: TunePaperArgs) -> Result<()> {
     let TunePaperArgs {
         restarts,
         evals,
-        search:
-            SearchArgs {
-                tilt,
-                seed,
-                out,
-                height,
-                json,
-            },
+        search,
         common,
     } = args;
     anyhow::ensure!(
         (1..=1000).contains(&restarts) && (1..=10_000_000).contains(&evals),
         "--restarts = {restarts} must be in [1, 1000] and --evals = {evals} in [1, 10000000]"
     );
-    bounded("tilt", tilt, 0.0, 180.0)?;
-    bounded("height", height, 0.1, 100.0)?;
+    let release = search.checked_release()?;
     let model = common.model()?;
     let cfg = TuneConfig {
-        tilt_deg: tilt,
+        tilt_deg: search.tilt,
         restarts,
         evals_per_restart: evals,
-        seed,
+        seed: search.seed,
         max_step_s: common.max_step,
-        release: drop_release(height),
+        release,
     };
     let best = cat_policies::search::tune_paper(&model, &cfg)?;
-    if let Some(p) = &out {
+    if let Some(p) = &search.out {
         best.table.save(p)?;
         eprintln!("wrote {}", p.display());
     }
-    if !json {
+    if !search.json {
         println!("{:#?}", best.schedule);
     }
     print_found(
         &best,
-        tilt,
-        json,
+        search.tilt,
+        search.json,
         Some(serde_json::to_value(best.schedule)?),
         None,
     )?;
@@ -130,14 +114,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         land,
         land_stall_torque,
         period,
-        search:
-            SearchArgs {
-                tilt,
-                seed,
-                out,
-                height,
-                json,
-            },
+        search,
         common,
     } = args;
     anyhow::ensure!(
@@ -145,13 +122,11 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         "--evals = {evals} must be in [1, 10000000]"
     );
     bounded("period", period, 1e-3, 1.0)?;
-    bounded("tilt", tilt, 0.0, 180.0)?;
-    bounded("height", height, 0.1, 100.0)?;
+    let mut release = search.checked_release()?;
     let model = common.model()?;
     bounded("roll", roll, -180.0, 180.0)?;
     bounded("land-stall-torque", land_stall_torque, 0.01, 100.0)?;
     bounded("pitch", pitch, -90.0, 90.0)?;
-    let mut release = drop_release(height);
     if roll != 0.0 || pitch != 0.0 {
         // As the robust preset draws them: roll about world x, then pitch about y.
         use cat_env::nalgebra::{UnitQuaternion, Vector3};
@@ -160,10 +135,10 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
             * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), r);
     }
     let cfg = OptimizeConfig {
-        tilt_deg: tilt,
+        tilt_deg: search.tilt,
         evals,
         period_s: period,
-        seed,
+        seed: search.seed,
         max_step_s: common.max_step,
         release,
         land,
@@ -180,7 +155,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         cat_env::io::write_atomic(p, csv.as_bytes())?;
         eprintln!("wrote {}", p.display());
     }
-    if let Some(p) = &out {
+    if let Some(p) = &search.out {
         best.table.save(p)?;
         eprintln!("wrote {}", p.display());
     }
@@ -193,6 +168,6 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         )?),
         false => None,
     };
-    print_found(&best, tilt, json, None, landed.as_ref())?;
+    print_found(&best, search.tilt, search.json, None, landed.as_ref())?;
     Ok(())
 }
