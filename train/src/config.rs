@@ -66,9 +66,9 @@ pub struct PpoConfig {
     pub actor_inputs: ActorInputs,
     /// Fly every release as one of side +1 (`CheckpointMeta::canonical_side`):
     /// on the other side the networks read the mirror image and the actions
-    /// are mirrored back, so one half of the releases teaches both. Off in
-    /// both presets: `paper` has one release, and on `robust` seeds 1-5 it
-    /// gave 85.7 % against 86.5 % (docs/training.md, The canonical side).
+    /// are mirrored back, so one half of the releases teaches both. Off for
+    /// `paper`, which has one release; on in the `robust` recipe
+    /// (docs/training.md, The canonical side).
     #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
     #[serde(default)]
     pub canonical_side: bool,
@@ -511,9 +511,12 @@ impl RunConfig {
         let base = RunConfig::paper();
         let mut train = base.train.clone();
         let (ppo, cur) = (&mut train.ppo, &mut train.curriculum);
-        // With 5 epochs, 12M steps take the wall time of 6M with 10, and
+        // 24M steps with the canonical side: 97.2 to 98.6 % on each of seeds
+        // 1 to 5; 12M with it gave 75.5 to 98.0 %, 24M without it 88.2 to 98.6 %.
+        ppo.total_steps = 24_000_000;
+        ppo.canonical_side = true;
+        // At 12M steps, 5 epochs took the wall time of 6M with 10, and
         // reached 74.2 % success against 46.6 %.
-        ppo.total_steps = 12_000_000;
         ppo.update_epochs = 5;
         ppo.learning_rate = 1e-3;
         // Keeps the twist means inside the clip, where a change in them shows.

@@ -41,8 +41,9 @@ struct Cli {
     /// `robust` also brings its recipe (`RunConfig::robust`): the defaults of
     /// --envs, --total-steps, --learning-rate, --update-epochs,
     /// --energy-weight-start, --energy-weight-end, --bound-coef,
-    /// --precise-scale, --still-weight and --hidden change; flags given on the
-    /// command line win.
+    /// --precise-weight, --precise-scale, --still-weight, --hidden,
+    /// --actor-inputs, --canonical-side and --learner-shards change; flags
+    /// given on the command line win.
     #[arg(long, value_enum, default_value_t = Preset::Paper)]
     preset: Preset,
     /// Run folder (default: `runs/<timestamp>`).

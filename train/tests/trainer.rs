@@ -279,9 +279,10 @@ fn the_release_spread_curriculum_starts_at_the_exact_drop_and_widens_to_the_pres
 #[test]
 fn the_robust_preset_brings_its_recipe_and_the_command_line_still_wins() {
     let dir = tempfile::tempdir().unwrap();
-    let run = |preset: &str, out: &str| {
+    let run_with = |preset: &str, out: &str, extra: &[&str]| {
         let status = std::process::Command::new(env!("CARGO_BIN_EXE_train"))
             .args(["--preset", preset, "--envs", "2", "--total-steps", "256"])
+            .args(extra)
             .args([
                 "--num-steps",
                 "64",
@@ -299,6 +300,7 @@ fn the_robust_preset_brings_its_recipe_and_the_command_line_still_wins() {
         assert!(status.success());
         LearnedPolicy::load(&dir.path().join(out)).unwrap().meta
     };
+    let run = |preset: &str, out: &str| run_with(preset, out, &[]);
     let robust = run("robust", "r");
     let h = &robust.hyperparameters;
     assert_eq!(robust.hidden, [128, 128]);
@@ -307,11 +309,15 @@ fn the_robust_preset_brings_its_recipe_and_the_command_line_still_wins() {
     assert_eq!(h["energy_weight_end"], 1.0);
     assert_eq!(h["bound_coef"], 0.01);
     assert_eq!(h["update_epochs"], 5);
+    assert_eq!(h["canonical_side"], true);
+    assert!(robust.canonical_side);
     assert_eq!(robust.trainer_state["reward"]["precise_scale_deg"], 10.0);
     assert_eq!(robust.trainer_state["reward"]["still"], 0.0);
     // Given on the command line: kept.
     assert_eq!(h["total_steps"], 256);
     assert_eq!(robust.trainer_state["num_envs"], 2);
+    let one_sided = run_with("robust", "r1", &["--canonical-side", "false"]);
+    assert!(!one_sided.canonical_side);
     let paper = run("paper", "p");
     assert_eq!(paper.hidden, [64, 64]);
     assert_eq!(paper.trainer_state["reward"]["still"], 10.0);
