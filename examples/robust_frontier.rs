@@ -2,7 +2,8 @@
 //! usual 1000 unseen releases (`policies eval --preset robust --episodes 1000
 //! --seed 12345 --json`), beside the per-release oracle's tables. It reads
 //! the committed evaluations in `results/train_robust/` (`seeds/`, the
-//! recipe's five seeds; `ablation/`, one change each) and
+//! recipe's five seeds; `ablation/`, the recipes before and one change
+//! each) and
 //! `results/robust_oracle.csv`, and draws
 //! `results/train_robust/frontier.png`.
 //!
@@ -40,14 +41,15 @@ fn main() -> Result<()> {
     let group = |prefix: &'static str| points(&abl, move |n| n.starts_with(prefix));
     let before = group("precise_weight5_seed")?;
     let precise20 = group("precise_weight20_seed")?;
+    let precise40 = group("precise_weight40_seed")?;
     let steps24m = group("steps24m_seed")?;
     let canonical = group("canonical_seed")?;
-    let canonical24m = group("canonical_steps24m_seed")?;
     // Every other run: one seed of one change each.
     let others = points(&abl, |n| {
         ![
             "precise_weight5_",
             "precise_weight20_seed",
+            "precise_weight40_seed",
             "steps24m",
             "canonical",
         ]
@@ -81,12 +83,12 @@ fn main() -> Result<()> {
         "mean E over 1000 releases (J)",
         "success, both tilts ≤ 10° and landing-ready (%)",
         &[
-            series("the recipe (sharp term 40), seeds 1-5", &recipe),
-            series("sharp term 5 (the recipe before), seeds 1-5", &before),
-            series("sharp term 20, seeds 1-5", &precise20),
-            series("the recipe at 24M steps, seeds 1-5", &steps24m),
-            series("the recipe, canonical side, seeds 1-5", &canonical),
-            series("canonical side and 24M steps, seeds 1-3", &canonical24m),
+            series("the recipe: canonical side, 24M steps, seeds 1-5", &recipe),
+            series("one-sided, 12M, sharp term 5, seeds 1-5", &before),
+            series("one-sided, 12M, sharp term 20, seeds 1-5", &precise20),
+            series("one-sided, 12M, sharp term 40, seeds 1-5", &precise40),
+            series("one-sided, 24M, sharp term 40, seeds 1-5", &steps24m),
+            series("canonical side, 12M, seeds 1-5", &canonical),
             series("other single runs (ablation/README.md)", &others),
             series(
                 "oracle: a table per release, exact state (mean E of its successes)",
