@@ -15,12 +15,20 @@
 //!
 //! Frames: world z up, gravity (0, 0, −9.81). The attitude is the rotation taking
 //! S axes into world axes.
+//!
+//! This module holds the integrator; `touchdown` finds the touch-down inside a
+//! step, and `state` reads the committed state (poses, gyro, momentum, tilts).
 
-use crate::dynamics::{MassProperties, ShapeFrame, ShapeMotion, BACK, BODY_NAMES, FRONT};
-use crate::metrics::{belly_normal, landing_ready, quat_wxyz, tilt_deg, FlipTracker};
+use crate::dynamics::{MassProperties, ShapeFrame, ShapeMotion, FRONT};
+use crate::metrics::{belly_normal, FlipTracker};
 use crate::model::RobotModel;
 use crate::servo::{JointState, Phase};
-use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+mod state;
+mod touchdown;
+
+pub use touchdown::TouchDown;
 
 /// Gravity, m/s² (world z up).
 pub const GRAVITY: f64 = 9.81;
@@ -163,21 +171,6 @@ impl Energy {
     /// Signed work of all servos: equals the change of kinetic energy.
     pub fn signed_total_j(&self) -> f64 {
         self.signed_per_joint_j.iter().sum()
-    }
-}
-
-/// The moment of touch-down.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TouchDown {
-    /// Time since release, s.
-    pub time_s: f64,
-    /// Index into [`BODY_NAMES`] of the body whose lowest point reached the ground.
-    pub body: usize,
-}
-
-impl TouchDown {
-    pub fn body_name(&self) -> &'static str {
-        BODY_NAMES[self.body]
     }
 }
 
@@ -491,65 +484,6 @@ impl Flight {
         self.max_l = self.max_l.max(l.norm());
     }
 
-    /// Find the touch-down inside the step [tau0, tau0 + h] of the segment that
-    /// started at `t_seg`, and stop the flight there.
-    fn locate_touchdown(
-        &mut self,
-        start: &[JointState; 5],
-        accel: &[f64; 5],
-        shape0: &ShapeFrame,
-        t_seg: f64,
-        tau0: f64,
-        h: f64,
-    ) {
-        let eval = |me: &Self, dt: f64| {
-            let mid = me.shape_at(start, accel, tau0 + 0.5 * dt);
-            let end = me.shape_at(start, accel, tau0 + dt);
-            let step = me.rk4(&me.attitude, shape0, &mid, &end, dt);
-            let (z, body) = me.lowest_point(&step.attitude, &end, t_seg + tau0 + dt);
-            (z, body, step, end)
-        };
-        let (mut a, mut fa) = (
-            0.0,
-            self.lowest_point(&self.attitude, shape0, t_seg + tau0).0,
-        );
-        let (mut b, mut fb) = (h, eval(self, h).0);
-        let mut side = 0i32;
-        for _ in 0..200 {
-            if b - a <= 1e-10 {
-                break;
-            }
-            let c = (a * fb - b * fa) / (fb - fa);
-            let c = if c > a && c < b { c } else { 0.5 * (a + b) };
-            let fc = eval(self, c).0;
-            if fc > 0.0 && fc.abs() >= 1e-13 {
-                a = c;
-                fa = fc;
-                if side == 1 {
-                    fb *= 0.5;
-                }
-                side = 1;
-            } else {
-                b = c;
-                fb = fc;
-                if side == -1 {
-                    fa *= 0.5;
-                }
-                side = -1;
-            }
-            if fc.abs() < 1e-13 {
-                b = c;
-                break;
-            }
-        }
-        // `b` is on or just below the ground, within 1e-10 s of the touch-down.
-        let (_, body, step, end) = eval(self, b);
-        let time = t_seg + tau0 + b;
-        self.commit(step, end, time);
-        self.elapsed_in_segment = tau0 + b;
-        self.touchdown = Some(TouchDown { time_s: time, body });
-    }
-
     /// Angular velocity of S at an attitude (any nonzero quaternion) and shape.
     #[inline]
     fn omega(&self, attitude: &Quaternion<f64>, shape: &ShapeFrame) -> Vector3<f64> {
@@ -612,196 +546,6 @@ impl Flight {
     /// World velocity of the centre of mass at time t, m/s (ballistic).
     pub fn com_velocity_at(&self, t: f64) -> Vector3<f64> {
         self.vcom0 - Vector3::new(0.0, 0.0, self.cfg.gravity_m_s2 * t)
-    }
-
-    /// Lowest z over every body's cylinders, and which body has it.
-    fn lowest_point(&self, attitude: &Quaternion<f64>, shape: &ShapeFrame, t: f64) -> (f64, usize) {
-        let rot = UnitQuaternion::new_normalize(*attitude)
-            .to_rotation_matrix()
-            .into_inner();
-        let com_z = self.com_position_at(t).z;
-        let mp = &self.mp;
-        let cyl_low =
-            |centre_s: &Vector3<f64>, axis_world: &Vector3<f64>, half_len: f64, radius: f64| {
-                let z = com_z + (rot.row(2) * (centre_s - shape.com))[0];
-                let az = axis_world.z.clamp(-1.0, 1.0);
-                z - half_len * az.abs() - radius * (1.0 - az * az).max(0.0).sqrt()
-            };
-        let mut best = (f64::INFINITY, 0usize);
-        for (i, b) in shape.bodies.iter().enumerate() {
-            let low = if i == FRONT || i == BACK {
-                let axis = rot * b.rot.column(0);
-                cyl_low(&b.com, &axis, 0.5 * mp.torso_length, mp.torso_radius)
-            } else {
-                let axis = rot * b.rot.column(2);
-                let side = (mp.torso_radius - mp.leg_radius) * b.rot.column(1).into_owned();
-                let l = 0.5 * mp.leg_length;
-                cyl_low(&(b.com + side), &axis, l, mp.leg_radius).min(cyl_low(
-                    &(b.com - side),
-                    &axis,
-                    l,
-                    mp.leg_radius,
-                ))
-            };
-            if low < best.0 {
-                best = (low, i);
-            }
-        }
-        best
-    }
-
-    // ----- observation of the state -----
-
-    /// Time since release, s.
-    pub fn time_s(&self) -> f64 {
-        self.time
-    }
-
-    /// Joint angles (q2, q3, q5, q7, q9), rad.
-    pub fn joint_angles(&self) -> [f64; 5] {
-        std::array::from_fn(|j| self.joints[j].angle)
-    }
-
-    /// Joint rates, joint side, rad/s.
-    pub fn joint_rates(&self) -> [f64; 5] {
-        std::array::from_fn(|j| self.joints[j].rate)
-    }
-
-    /// Attitude of S: rotation taking S axes into world axes.
-    pub fn attitude(&self) -> UnitQuaternion<f64> {
-        UnitQuaternion::new_unchecked(self.attitude)
-    }
-
-    /// Rotation taking body `i`'s axes (see [`BODY_NAMES`]) into world axes.
-    pub fn body_rotation(&self, i: usize) -> Matrix3<f64> {
-        self.attitude().to_rotation_matrix().into_inner() * self.shape.bodies[i].rot
-    }
-
-    /// World position of body `i`'s centre of mass, m.
-    pub fn body_position(&self, i: usize) -> Vector3<f64> {
-        let rot = self.attitude().to_rotation_matrix().into_inner();
-        self.com_position_at(self.time) + rot * (self.shape.bodies[i].com - self.shape.com)
-    }
-
-    /// Every body's (position, rotation), as [`crate::render`] draws them.
-    pub fn body_poses(&self) -> crate::render::BodyPoses {
-        std::array::from_fn(|i| (self.body_position(i), self.body_rotation(i)))
-    }
-
-    /// World position of the waist point O, m.
-    pub fn waist_position(&self) -> Vector3<f64> {
-        let rot = self.attitude().to_rotation_matrix().into_inner();
-        self.com_position_at(self.time) - rot * self.shape.com
-    }
-
-    /// Angular velocity of S, world frame, rad/s.
-    pub fn base_angular_velocity_world(&self) -> Vector3<f64> {
-        self.attitude() * self.omega(&self.attitude, &self.shape)
-    }
-
-    /// Angular velocity of body `i`, world frame, rad/s.
-    pub fn body_angular_velocity_world(&self, i: usize) -> Vector3<f64> {
-        let w = self.omega(&self.attitude, &self.shape);
-        self.attitude() * self.shape.body_angular_velocity(i, &w)
-    }
-
-    /// Velocity of body `i`'s centre of mass, world frame, m/s.
-    pub fn body_velocity_world(&self, i: usize) -> Vector3<f64> {
-        let w = self.omega(&self.attitude, &self.shape);
-        self.com_velocity_at(self.time) + self.attitude() * self.shape.body_velocity(i, &w)
-    }
-
-    /// What a gyroscope on the front half reads: its angular velocity in its own axes, rad/s.
-    pub fn front_gyro(&self) -> Vector3<f64> {
-        let w = self.omega(&self.attitude, &self.shape);
-        self.shape.bodies[FRONT].rot.transpose() * self.shape.body_angular_velocity(FRONT, &w)
-    }
-
-    /// The gravity direction (unit) in the front half's axes: an attitude estimate.
-    pub fn front_gravity_direction(&self) -> Vector3<f64> {
-        self.body_rotation(FRONT).transpose() * Vector3::new(0.0, 0.0, -1.0)
-    }
-
-    /// Total angular momentum about the centre of mass, world, kg m²/s, from
-    /// the bodies' velocities.
-    pub fn angular_momentum_world(&self) -> Vector3<f64> {
-        let w = self.omega(&self.attitude, &self.shape);
-        self.attitude() * self.shape.angular_momentum(&self.mp, &w)
-    }
-
-    /// The conserved angular momentum the flight was released with, world.
-    pub fn initial_angular_momentum(&self) -> Vector3<f64> {
-        self.angular_momentum
-    }
-
-    /// Kinetic energy in the centre-of-mass frame, J.
-    pub fn kinetic_energy(&self) -> f64 {
-        let w = self.omega(&self.attitude, &self.shape);
-        self.shape.kinetic_energy(&self.mp, &w)
-    }
-
-    /// Kinetic energy in the centre-of-mass frame at release, J.
-    pub fn initial_kinetic_energy(&self) -> f64 {
-        self.kinetic_energy0
-    }
-
-    /// Servo torques now (order q2, q3, q5, q7, q9), N m.
-    pub fn servo_torques(&self) -> [f64; 5] {
-        let w = self.omega(&self.attitude, &self.shape);
-        self.shape.inverse_dynamics(&self.mp, &w).torque
-    }
-
-    /// Height of the lowest point of the robot above the ground, m.
-    pub fn clearance_m(&self) -> f64 {
-        self.lowest_point(&self.attitude, &self.shape, self.time).0
-    }
-
-    /// The touch-down, once it has happened.
-    pub fn touchdown(&self) -> Option<TouchDown> {
-        self.touchdown
-    }
-
-    /// Servo work so far.
-    pub fn energy(&self) -> Energy {
-        self.energy
-    }
-
-    /// Flip angle so far, degrees (docs/model.md).
-    pub fn flip_deg(&self) -> f64 {
-        self.flip.flip_deg()
-    }
-
-    /// Signed flip φ(t) − φ(0), rad.
-    pub fn signed_flip_rad(&self) -> f64 {
-        self.flip.signed_flip_rad()
-    }
-
-    /// Landing tilt of the front (F) and back (B) halves now, degrees.
-    pub fn tilts_deg(&self) -> [f64; 2] {
-        [
-            tilt_deg(&belly_normal(&self.body_rotation(FRONT))),
-            tilt_deg(&belly_normal(&self.body_rotation(BACK))),
-        ]
-    }
-
-    /// The figures of docs/model.md now.
-    pub fn summary(&self) -> FlightSummary {
-        let [tf, tb] = self.tilts_deg();
-        let joints = self.joint_angles();
-        FlightSummary {
-            flip_deg: self.flip_deg(),
-            tilt_front_deg: tf,
-            tilt_back_deg: tb,
-            energy: self.energy,
-            max_angular_momentum: self.max_l,
-            t_end_s: self.time,
-            joints_rad: joints,
-            joint_rates_rad_s: self.joint_rates(),
-            internal_kinetic_energy_j: self.kinetic_energy(),
-            front_quat_wxyz: quat_wxyz(&self.body_rotation(FRONT)),
-            touchdown: self.touchdown,
-            landing_ready: landing_ready(&joints),
-        }
     }
 }
 
