@@ -3,7 +3,8 @@
 //! * [`evaluate`]: the [`Policy`] trait, the one episode runner, many releases
 //!   in parallel and their statistics, the eval CSV.
 //! * [`paper`]: the paper's hand-tuned schedule and its family.
-//! * [`learned`]: learned policies: the checkpoint format, the networks' inputs.
+//! * [`checkpoint`]: the checkpoint folder the trainer writes: its JSON, its tensors.
+//! * [`learned`]: learned policies: the networks, their inputs, inference.
 //! * [`mlp`]: the host's dense tanh networks, portable and AVX, the same bits.
 //! * [`expf`]: glibc's `expf`, bit for bit, eight at a time (the tanh's exp).
 //! * [`theory`]: the paper's closed-form Section II model.
@@ -19,6 +20,7 @@
 //! [`cat_env::table`].
 
 pub mod animate;
+pub mod checkpoint;
 pub mod evaluate;
 pub mod expf;
 pub mod export;

@@ -2,7 +2,7 @@
 //! it assumes.
 
 use cat_env::{Preset, RobotModel, ACT_DIM, OBS_DIM};
-use cat_policies::learned::{write_checkpoint_dir, CheckpointMeta, CHECKPOINT_FORMAT};
+use cat_policies::checkpoint::{write_checkpoint_dir, CheckpointMeta, CHECKPOINT_FORMAT};
 use cat_policies::mlp::{Dense, Mlp};
 use cat_policies::LearnedPolicy;
 use std::path::Path;

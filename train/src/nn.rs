@@ -6,14 +6,14 @@
 //!   are private, so they could not be checkpointed), and at these sizes a
 //!   dozen candle ops per parameter cost more than the arithmetic;
 //! * tanh is 2σ(2x) − 1, equal to 1e-7 and 3.5–4× faster than candle's, and
-//!   each layer's bias and tanh are one op ([`BiasTanh`]), not a dozen;
+//!   each layer's bias and tanh are one op (`BiasTanh`), not a dozen;
 //! * orthogonal init (CleanRL's `layer_init`) is not in candle-nn;
 //! * [`RunningMeanStd`] is Gymnasium's normalisation wrappers' statistic.
 
 use anyhow::Result;
 use candle_core::{CpuStorage, CustomOp2, Device, Layout, Shape, Tensor, Var};
 use cat_env::ACT_DIM;
-use cat_policies::learned::NamedTensors;
+use cat_policies::checkpoint::NamedTensors;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};

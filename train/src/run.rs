@@ -22,7 +22,7 @@ use crate::ppo::{Trainer, UpdateStats};
 use crate::tensorboard::EventWriter;
 use anyhow::{Context, Result};
 use cat_env::io::write_atomic;
-use cat_policies::learned::{
+use cat_policies::checkpoint::{
     read_safetensors, resolve_checkpoint, safetensors_bytes, write_checkpoint_dir, NamedTensors,
 };
 use cat_policies::LearnedPolicy;

@@ -4,7 +4,7 @@
 use anyhow::{bail, Context, Result};
 use cat_env::landing::{LandingConfig, LandingServos};
 use cat_env::{ActionMode, EnvConfig, Preset, Release, RobotModel, ServoTable};
-use cat_policies::learned::CheckpointMeta;
+use cat_policies::checkpoint::CheckpointMeta;
 use cat_policies::{LearnedPolicy, PaperSchedule, Policy};
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;

@@ -138,7 +138,7 @@ pub fn landing_table(r: &LandingReport) -> String {
 /// `[privileged]` (a canonical policy's release side last).
 pub fn with_actor_inputs(
     mut v: serde_json::Value,
-    meta: Option<&cat_policies::learned::CheckpointMeta>,
+    meta: Option<&cat_policies::checkpoint::CheckpointMeta>,
 ) -> serde_json::Value {
     if let (Some(m), serde_json::Value::Object(o)) = (meta, &mut v) {
         o.insert("actor_inputs".into(), m.firmware_input_names().into());
