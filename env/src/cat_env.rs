@@ -274,7 +274,7 @@ impl CatEnv {
         &self.cfg
     }
 
-    /// The observation space: bounds in [`OBS_NAMES`]' order.
+    /// The observation space: bounds in [`OBS_NAMES`](crate::OBS_NAMES)' order.
     pub fn observation_space(&self) -> Space {
         let t_max = self.cfg.max_time_s + self.cfg.landing.map_or(0.0, |l| l.duration_s);
         observation_space(

@@ -4,12 +4,12 @@
 //! they check the actions' shape and dtype, this layer everything the Rust
 //! env checks (finite actions, configs), as `ValueError`s naming the field.
 //!
-//! * [`Env`]: one [`CatEnv`]; `reset(seed)`, `step(action)`.
-//! * [`VecEnv`]: the Rust [`cat_env::VecEnv`] (same-step autoreset); its
+//! * `Env`: one [`CatEnv`]; `reset(seed)`, `step(action)`.
+//! * `VecEnv`: the Rust [`cat_env::VecEnv`] (same-step autoreset); its
 //!   `step` releases the GIL while the rayon pool steps every env.
 //!
 //! Configs come in as Python dicts of the Rust structs' serde field names,
-//! laid over their defaults ([`overlay`]), so the names are the docs' names.
+//! laid over their defaults (`overlay`), so the names are the docs' names.
 
 use cat_env::dynamics::BODY_NAMES;
 use cat_env::{
