@@ -20,7 +20,7 @@
 use cat_env::flight::{Flight, FlightConfig};
 use cat_env::nalgebra::{Matrix3, Vector3};
 use cat_env::sensors::release_inertia;
-use cat_env::spaces::ObservedState;
+use cat_env::ObservedState;
 use cat_env::{Randomization, RobotModel, SensorErrors, Sensors};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

@@ -28,10 +28,8 @@ use crate::model::RobotModel;
 use crate::release::{Preset, Randomization};
 use crate::render::{cylinders, render, BodyPoses, Camera};
 use crate::reward::{RewardConfig, TouchDownPose};
-use crate::sensors::{release_inertia, SensorDraw, Sensors};
-use crate::spaces::{
-    observation_space, pack_observation, ObservedState, Space, ACT_DIM, ACT_NAMES, OBS_DIM,
-};
+use crate::sensors::{release_inertia, ObservedState, SensorDraw, Sensors};
+use crate::spaces::{observation_space, pack_observation, Space, ACT_DIM, ACT_NAMES, OBS_DIM};
 use crate::table::{drive_table, ServoTable};
 use nalgebra::Vector3;
 use rand::SeedableRng;

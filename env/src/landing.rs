@@ -24,8 +24,8 @@
 use crate::dynamics::{BACK, BODY_NAMES, FORE_LEGS, FRONT, HIND_LEGS};
 use crate::flight::Flight;
 use crate::rapier_robot::{RapierRobot, RapierRobotConfig, RAPIER_FRAME_S};
+use crate::sensors::ObservedState;
 use crate::servo::JointState;
-use crate::spaces::ObservedState;
 use nalgebra::{Matrix5, Vector3, Vector5};
 use serde::{Deserialize, Serialize};
 

@@ -25,6 +25,7 @@
 //! * [`vec_env`]: [`VecEnv`], N environments stepped in parallel.
 
 pub mod cat_env;
+mod draw;
 pub mod dynamics;
 pub mod flight;
 pub mod io;
@@ -52,11 +53,11 @@ pub use nalgebra;
 pub use rapier_robot::{RapierRobot, RapierRobotConfig};
 pub use release::{Preset, Randomization};
 pub use reward::RewardConfig;
-pub use sensors::{SensorDraw, SensorErrors, Sensors};
+pub use sensors::{ObservedState, SensorDraw, SensorErrors, Sensors};
 pub use spaces::{
-    is_onboard, ObservedState, Space, ACT_DIM, ACT_NAMES, MIRROR_ACT_SIGN, MIRROR_OBS_SIGN,
-    N_SENSOR_OBS, OBS_ANGULAR_MOMENTUM, OBS_DIM, OBS_HEIGHT_ESTIMATE, OBS_MOMENTUM_ESTIMATE,
-    OBS_NAMES, OBS_RELEASE_SIDE,
+    is_onboard, Space, ACT_DIM, ACT_NAMES, MIRROR_ACT_SIGN, MIRROR_OBS_SIGN, N_SENSOR_OBS,
+    OBS_ANGULAR_MOMENTUM, OBS_DIM, OBS_HEIGHT_ESTIMATE, OBS_MOMENTUM_ESTIMATE, OBS_NAMES,
+    OBS_RELEASE_SIDE,
 };
 pub use table::ServoTable;
 pub use vec_env::VecEnv;

@@ -7,6 +7,7 @@
 //! are about world axes: roll about x away from upside down, then pitch
 //! about y.
 
+use crate::draw::{random_axis, uniform_within};
 use crate::flight::Release;
 use crate::model::RobotModel;
 use crate::sensors::SensorErrors;
@@ -21,27 +22,6 @@ pub struct RandomizationError {
     pub field: &'static str,
     pub value: f64,
     pub bound: &'static str,
-}
-
-/// Uniform in [−a, a]; 0 (and nothing drawn) when `a` is 0.
-pub(crate) fn uniform_within(a: f64, rng: &mut ChaCha8Rng) -> f64 {
-    if a > 0.0 {
-        rng.random_range(-a..=a)
-    } else {
-        0.0
-    }
-}
-
-/// A direction uniform on the sphere: a point drawn uniformly in the unit
-/// ball (rejection from the cube), normalised.
-pub(crate) fn random_axis(rng: &mut ChaCha8Rng) -> Vector3<f64> {
-    loop {
-        let v = Vector3::from_fn(|_, _| rng.random_range(-1.0..=1.0));
-        let n = v.norm();
-        if n > 1e-3 && n <= 1.0 {
-            break v / n;
-        }
-    }
 }
 
 /// A named release preset: the model's exact drop, or randomised releases.

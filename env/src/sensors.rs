@@ -17,6 +17,8 @@
 //!   release is a release of the other side, so a policy may fly every
 //!   release as one of side +1 and mirror its commands on the others.
 //!
+//! [`ObservedState`] is what an observation is made of: the truth a simulator
+//! reads off its state, and what [`Sensors::measure`] makes of it.
 //! [`SensorErrors`] holds the size of each error with its reason;
 //! [`SensorErrors::ROBUST`] is the `robust` preset's, [`SensorErrors::NONE`]
 //! the `paper` preset's (every observation exact). Per release,
@@ -31,14 +33,47 @@
 //! The servos' own spread (rate and acceleration limits per servo) is drawn
 //! with the robot, in [`crate::release::Randomization::sample`].
 
+use crate::draw::{random_axis, uniform_within};
 use crate::dynamics::{MassProperties, ShapeFrame, ShapeMotion, FRONT};
 use crate::model::RobotModel;
-use crate::release::{random_axis, uniform_within};
-use crate::spaces::ObservedState;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+
+/// What an observation is made of, whichever simulator holds the state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObservedState {
+    /// q2, q3, q5, q7, q9, rad.
+    pub joint_angles: [f64; 5],
+    /// Their rates, rad/s.
+    pub joint_rates: [f64; 5],
+    /// The front half's angular velocity in its own axes, rad/s.
+    pub front_gyro: Vector3<f64>,
+    /// Unit gravity direction in the front half's axes.
+    pub front_gravity: Vector3<f64>,
+    /// Unit gravity direction in the back half's axes.
+    pub back_gravity: Vector3<f64>,
+    /// Time since release, s.
+    pub time_s: f64,
+    pub com_height_m: f64,
+    pub com_vertical_velocity_m_s: f64,
+    /// Angular momentum about the centre of mass in the front half's axes, kg m²/s.
+    pub front_angular_momentum: Vector3<f64>,
+    /// Rotation taking the front half's axes into world axes (for the
+    /// sensors' estimates; not observed).
+    pub front_rotation: Matrix3<f64>,
+    /// The firmware's height estimate, m ([`crate::sensors::Sensors::measure`] sets it).
+    pub estimated_height_m: f64,
+    /// The firmware's angular momentum estimate, front half's axes, kg m²/s
+    /// ([`crate::sensors::Sensors::measure`] sets it).
+    pub estimated_front_momentum: Vector3<f64>,
+    /// The firmware's release side, +1 or −1: the sign of the front
+    /// gravity direction's y as it measured it at release
+    /// ([`crate::sensors::Sensors::measure`] sets it). Its mirror image is
+    /// the other side, so a policy can fly every release as one of side +1.
+    pub release_side: f64,
+}
 
 /// The sensor errors of a preset. Every field zero: exact observations.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]

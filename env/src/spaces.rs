@@ -12,7 +12,7 @@
 
 use crate::model::RobotModel;
 use crate::release::Randomization;
-use nalgebra::{Matrix3, Vector3};
+use crate::sensors::ObservedState;
 
 /// Length of an observation.
 pub const OBS_DIM: usize = 32;
@@ -144,40 +144,6 @@ impl Space {
                 .zip(self.low.iter().zip(&self.high))
                 .all(|(v, (l, h))| *v >= *l && *v <= *h)
     }
-}
-
-/// What an observation is made of, whichever simulator holds the state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ObservedState {
-    /// q2, q3, q5, q7, q9, rad.
-    pub joint_angles: [f64; 5],
-    /// Their rates, rad/s.
-    pub joint_rates: [f64; 5],
-    /// The front half's angular velocity in its own axes, rad/s.
-    pub front_gyro: Vector3<f64>,
-    /// Unit gravity direction in the front half's axes.
-    pub front_gravity: Vector3<f64>,
-    /// Unit gravity direction in the back half's axes.
-    pub back_gravity: Vector3<f64>,
-    /// Time since release, s.
-    pub time_s: f64,
-    pub com_height_m: f64,
-    pub com_vertical_velocity_m_s: f64,
-    /// Angular momentum about the centre of mass in the front half's axes, kg m²/s.
-    pub front_angular_momentum: Vector3<f64>,
-    /// Rotation taking the front half's axes into world axes (for the
-    /// sensors' estimates; not observed).
-    pub front_rotation: Matrix3<f64>,
-    /// The firmware's height estimate, m ([`crate::sensors::Sensors::measure`] sets it).
-    pub estimated_height_m: f64,
-    /// The firmware's angular momentum estimate, front half's axes, kg m²/s
-    /// ([`crate::sensors::Sensors::measure`] sets it).
-    pub estimated_front_momentum: Vector3<f64>,
-    /// The firmware's release side, +1 or −1: the sign of the front
-    /// gravity direction's y as it measured it at release
-    /// ([`crate::sensors::Sensors::measure`] sets it). Its mirror image is
-    /// the other side, so a policy can fly every release as one of side +1.
-    pub release_side: f64,
 }
 
 /// The observation vector of [`OBS_NAMES`].
