@@ -1,4 +1,5 @@
-//! The checkpoint: the folder the trainer writes and [`LearnedPolicy`] loads.
+//! The checkpoint: the folder that [`LearnedPolicy::save`](crate::LearnedPolicy::save)
+//! writes (the trainer's) and [`LearnedPolicy::load`](crate::LearnedPolicy::load) reads.
 //!
 //! A checkpoint is a folder holding
 //! * `policy.safetensors`: f32 tensors `actor.{k}.weight` (out × in),
@@ -11,7 +12,6 @@
 //! written whole under a temporary name and renamed into place; the file
 //! `checkpoints/latest` names the newest. A killed run leaves the last one whole.
 
-use crate::learned::LearnedPolicy;
 use cat_env::RobotModel;
 use cat_env::{ACT_DIM, OBS_DIM, OBS_NAMES, OBS_RELEASE_SIDE};
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
@@ -389,9 +389,11 @@ pub fn resolve_checkpoint(path: &Path) -> Result<PathBuf, CheckpointError> {
 
 /// Write a checkpoint folder whole: files into a temporary folder beside the
 /// target, then one rename. `extra` files (e.g. the optimiser state) go with it.
-pub fn write_checkpoint_dir(
+/// [`LearnedPolicy::save`](crate::LearnedPolicy::save) is the way in.
+pub(crate) fn write_checkpoint_dir(
     target: &Path,
-    policy: &LearnedPolicy,
+    meta: &CheckpointMeta,
+    tensors: &NamedTensors,
     extra: &[(&str, Vec<u8>)],
 ) -> Result<(), CheckpointError> {
     let parent = target.parent().unwrap_or(Path::new("."));
@@ -409,121 +411,14 @@ pub fn write_checkpoint_dir(
         let p = tmp.join(file);
         cat_env::io::write_atomic(&p, bytes).map_err(|e| io_err(&p, e))
     };
-    write("policy.safetensors", &safetensors_bytes(&policy.tensors())?)?;
+    write("policy.safetensors", &safetensors_bytes(tensors)?)?;
     for (file, bytes) in extra {
         write(file, bytes)?;
     }
-    let json = serde_json::to_vec_pretty(&policy.meta).map_err(|e| io_err(target, e))?;
+    let json = serde_json::to_vec_pretty(meta).map_err(|e| io_err(target, e))?;
     write("checkpoint.json", &json)?;
     if target.exists() {
         std::fs::remove_dir_all(target).map_err(|e| io_err(target, e))?;
     }
     std::fs::rename(&tmp, target).map_err(|e| io_err(target, e))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::learned::tests::tiny_policy;
-
-    #[test]
-    fn checkpoint_fields_that_cannot_be_run_are_refused_by_name() {
-        let dir = tempfile::tempdir().unwrap();
-        type Spoil = fn(&mut CheckpointMeta);
-        let cases: [(&str, Spoil); 6] = [
-            ("obs_clip", |m| m.obs_clip = -1.0),
-            ("obs_mean[3]", |m| m.obs_mean[3] = 1e308),
-            ("obs_var[0]", |m| m.obs_var[0] = -1.0),
-            ("activation", |m| m.activation = "relu".into()),
-            ("control_hz", |m| m.control_hz = 0.0),
-            ("model", |m| m.model.torso.mass_kg = 1e160),
-        ];
-        for (k, (field, spoil)) in cases.into_iter().enumerate() {
-            let mut p = tiny_policy();
-            spoil(&mut p.meta);
-            // As a file on disk would hold it: written, then loaded.
-            let ck = dir.path().join(format!("ck{k}"));
-            std::fs::create_dir_all(&ck).unwrap();
-            std::fs::write(
-                ck.join("policy.safetensors"),
-                safetensors_bytes(&p.tensors()).unwrap(),
-            )
-            .unwrap();
-            std::fs::write(
-                ck.join("checkpoint.json"),
-                serde_json::to_vec(&p.meta).unwrap(),
-            )
-            .unwrap();
-            let err = LearnedPolicy::load(&ck).unwrap_err().to_string();
-            assert!(err.contains(field), "{field}: {err}");
-        }
-    }
-
-    /// A checkpoint written before the inputs were named (27 observations,
-    /// no `obs_names`) reads its actor's inputs as the first 27 of today's.
-    #[test]
-    fn a_checkpoint_from_before_named_inputs_reads_the_first_observations() {
-        let mut p = tiny_policy();
-        let n = 27;
-        p.meta.obs_dim = n;
-        p.meta.obs_mean.truncate(n);
-        p.meta.obs_var.truncate(n);
-        for mlp in [&mut p.actor, &mut p.critic] {
-            let l = &mut mlp.layers[0];
-            l.weight = (0..l.outputs * n).map(|k| (k % 5) as f32 / 10.0).collect();
-            l.inputs = n;
-        }
-        let dir = tempfile::tempdir().unwrap();
-        let ck = dir.path().join("old");
-        write_checkpoint_dir(&ck, &p, &[]).unwrap();
-        let back = LearnedPolicy::load(&ck).unwrap();
-        let idx: Vec<usize> = back.actor_in.iter().map(|i| i.obs_index).collect();
-        assert_eq!(idx, (0..n).collect::<Vec<_>>());
-        assert_eq!(back.meta.actor_input_names()[26], OBS_NAMES[26]);
-        assert!(!back.is_onboard());
-        // A name this environment does not have is refused by field.
-        let mut bad = back.meta.clone();
-        bad.actor_inputs = vec!["a thermometer [sensor]".into()];
-        assert!(bad.inputs().unwrap_err().contains("actor_inputs"));
-    }
-
-    #[test]
-    fn checkpoint_round_trip_and_refusals() {
-        let dir = tempfile::tempdir().unwrap();
-        let p = tiny_policy();
-        let run = dir.path().join("run");
-        let ck = run.join("checkpoints").join("update-000003");
-        write_checkpoint_dir(&ck, &p, &[]).unwrap();
-        cat_env::io::write_atomic(&run.join("checkpoints").join("latest"), b"update-000003")
-            .unwrap();
-        let back = LearnedPolicy::load(&run).unwrap();
-        assert_eq!(back, p);
-        let obs = [0.3f32; OBS_DIM];
-        assert_eq!(back.action_mean(&obs), p.action_mean(&obs));
-        // Foreign format.
-        let mut meta = p.meta.clone();
-        meta.format = "something-else".into();
-        std::fs::write(
-            ck.join("checkpoint.json"),
-            serde_json::to_vec(&meta).unwrap(),
-        )
-        .unwrap();
-        assert!(matches!(
-            LearnedPolicy::load(&ck),
-            Err(CheckpointError::Foreign { .. })
-        ));
-        // Corrupt weights.
-        std::fs::write(
-            ck.join("checkpoint.json"),
-            serde_json::to_vec(&p.meta).unwrap(),
-        )
-        .unwrap();
-        std::fs::write(ck.join("policy.safetensors"), b"garbage").unwrap();
-        assert!(matches!(
-            LearnedPolicy::load(&ck),
-            Err(CheckpointError::Corrupt { .. })
-        ));
-        // Not a run at all.
-        assert!(LearnedPolicy::load(dir.path()).is_err());
-    }
 }

@@ -2,7 +2,7 @@
 //! it assumes.
 
 use cat_env::{Preset, RobotModel, ACT_DIM, OBS_DIM};
-use cat_policies::checkpoint::{write_checkpoint_dir, CheckpointMeta, CHECKPOINT_FORMAT};
+use cat_policies::checkpoint::{CheckpointMeta, CHECKPOINT_FORMAT};
 use cat_policies::mlp::{Dense, Mlp};
 use cat_policies::LearnedPolicy;
 use std::path::Path;
@@ -54,7 +54,7 @@ fn checkpoint(dir: &Path, preset: Preset) {
         trainer_state: serde_json::json!({}),
     };
     let p = LearnedPolicy::new(meta, mlp(ACT_DIM), vec![-1.0; ACT_DIM], mlp(1)).unwrap();
-    write_checkpoint_dir(dir, &p, &[]).unwrap();
+    p.save(dir, &[]).unwrap();
 }
 
 #[test]

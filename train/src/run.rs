@@ -23,7 +23,7 @@ use crate::tensorboard::EventWriter;
 use anyhow::{Context, Result};
 use cat_env::io::write_atomic;
 use cat_policies::checkpoint::{
-    read_safetensors, resolve_checkpoint, safetensors_bytes, write_checkpoint_dir, NamedTensors,
+    read_safetensors, resolve_checkpoint, safetensors_bytes, NamedTensors,
 };
 use cat_policies::LearnedPolicy;
 use rand::SeedableRng;
@@ -302,9 +302,8 @@ pub fn save_checkpoint(t: &Trainer, run_dir: &Path) -> Result<PathBuf> {
     let dir = run_dir.join("checkpoints");
     let name = checkpoint_name(t.update);
     let target = dir.join(&name);
-    write_checkpoint_dir(
+    policy.save(
         &target,
-        &policy,
         &[("optimizer.safetensors", safetensors_bytes(&opt)?)],
     )?;
     write_atomic(&dir.join("latest"), name.as_bytes())?;
