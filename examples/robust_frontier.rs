@@ -44,6 +44,7 @@ fn main() -> Result<()> {
     let precise40 = group("precise_weight40_seed")?;
     let steps24m = group("steps24m_seed")?;
     let canonical = group("canonical_seed")?;
+    let energy_end2 = group("energy_end2_seed")?;
     // Every other run: one seed of one change each.
     let others = points(&abl, |n| {
         ![
@@ -52,6 +53,7 @@ fn main() -> Result<()> {
             "precise_weight40_seed",
             "steps24m",
             "canonical",
+            "energy_end2_seed",
         ]
         .iter()
         .any(|p| n.starts_with(p))
@@ -89,6 +91,10 @@ fn main() -> Result<()> {
             series("one-sided, 12M, sharp term 40, seeds 1-5", &precise40),
             series("one-sided, 24M, sharp term 40, seeds 1-5", &steps24m),
             series("canonical side, 12M, seeds 1-5", &canonical),
+            series(
+                "the recipe, energy to 2 per J, seeds 1, 2, 4, 5",
+                &energy_end2,
+            ),
             series("other single runs (ablation/README.md)", &others),
             series(
                 "oracle: a table per release, exact state (mean E of its successes)",

@@ -10,8 +10,8 @@ pub struct Series<'a> {
     pub markers_only: bool,
 }
 
-/// Matplotlib's tab10 colours, the grey moved up: eight series before one repeats.
-const COLORS: [RGBColor; 8] = [
+/// Matplotlib's tab10 colours, the grey moved up: ten series before one repeats.
+const COLORS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -20,6 +20,8 @@ const COLORS: [RGBColor; 8] = [
     RGBColor(90, 90, 90),
     RGBColor(23, 190, 207),
     RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(188, 189, 34),
 ];
 
 /// A readable tick label: no trailing ".0", thousands as k and millions as M
