@@ -17,6 +17,7 @@ pub struct TouchDown {
 }
 
 impl TouchDown {
+    /// The body that touched, as [`BODY_NAMES`] names it.
     pub fn body_name(&self) -> &'static str {
         BODY_NAMES[self.body]
     }
