@@ -91,10 +91,7 @@ fn main() -> Result<()> {
             series("one-sided, 12M, sharp term 40, seeds 1-5", &precise40),
             series("one-sided, 24M, sharp term 40, seeds 1-5", &steps24m),
             series("canonical side, 12M, seeds 1-5", &canonical),
-            series(
-                "the recipe, energy to 2 per J, seeds 1, 2, 4, 5",
-                &energy_end2,
-            ),
+            series("the recipe, energy to 2 per J, seeds 1-5", &energy_end2),
             series("other single runs (ablation/README.md)", &others),
             series(
                 "oracle: a table per release, exact state (mean E of its successes)",
