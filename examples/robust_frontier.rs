@@ -45,6 +45,7 @@ fn main() -> Result<()> {
     let steps24m = group("steps24m_seed")?;
     let canonical = group("canonical_seed")?;
     let energy_end2 = group("energy_end2_seed")?;
+    let epochs3 = group("epochs3_seed")?;
     // Every other run: one seed of one change each.
     let others = points(&abl, |n| {
         ![
@@ -54,6 +55,7 @@ fn main() -> Result<()> {
             "steps24m",
             "canonical",
             "energy_end2_seed",
+            "epochs3_seed",
         ]
         .iter()
         .any(|p| n.starts_with(p))
@@ -92,6 +94,7 @@ fn main() -> Result<()> {
             series("one-sided, 24M, sharp term 40, seeds 1-5", &steps24m),
             series("canonical side, 12M, seeds 1-5", &canonical),
             series("the recipe, energy to 2 per J, seeds 1-5", &energy_end2),
+            series("the recipe, 3 epochs a rollout", &epochs3),
             series("other single runs (ablation/README.md)", &others),
             series(
                 "oracle: a table per release, exact state (mean E of its successes)",
