@@ -34,32 +34,35 @@ fn points(dir: &Path, keep: impl Fn(&str) -> bool) -> Result<Vec<(f64, f64)>> {
     names.iter().map(|n| point(&dir.join(n))).collect()
 }
 
+/// The runs of `ablation/` drawn as one series each: (file-name prefix, label).
+const GROUPS: [(&str, &str); 7] = [
+    (
+        "precise_weight5_seed",
+        "one-sided, 12M, sharp term 5, seeds 1-5",
+    ),
+    (
+        "precise_weight20_seed",
+        "one-sided, 12M, sharp term 20, seeds 1-5",
+    ),
+    (
+        "precise_weight40_seed",
+        "one-sided, 12M, sharp term 40, seeds 1-5",
+    ),
+    ("steps24m_seed", "one-sided, 24M, sharp term 40, seeds 1-5"),
+    ("canonical_seed", "canonical side, 12M, seeds 1-5"),
+    (
+        "energy_end2_seed",
+        "the recipe, energy to 2 per J, seeds 1-5",
+    ),
+    ("epochs3_seed", "the recipe, 3 epochs a rollout"),
+];
+
 fn main() -> Result<()> {
     let root = Path::new("results/train_robust");
     let recipe = points(&root.join("seeds"), |_| true)?;
     let abl = root.join("ablation");
-    let group = |prefix: &'static str| points(&abl, move |n| n.starts_with(prefix));
-    let before = group("precise_weight5_seed")?;
-    let precise20 = group("precise_weight20_seed")?;
-    let precise40 = group("precise_weight40_seed")?;
-    let steps24m = group("steps24m_seed")?;
-    let canonical = group("canonical_seed")?;
-    let energy_end2 = group("energy_end2_seed")?;
-    let epochs3 = group("epochs3_seed")?;
     // Every other run: one seed of one change each.
-    let others = points(&abl, |n| {
-        ![
-            "precise_weight5_",
-            "precise_weight20_seed",
-            "precise_weight40_seed",
-            "steps24m",
-            "canonical",
-            "energy_end2_seed",
-            "epochs3_seed",
-        ]
-        .iter()
-        .any(|p| n.starts_with(p))
-    })?;
+    let others = points(&abl, |n| !GROUPS.iter().any(|(p, _)| n.starts_with(p)))?;
     let oracle = {
         let text = std::fs::read_to_string("results/robust_oracle.csv")?;
         let rows: Vec<Vec<String>> = text
@@ -75,32 +78,30 @@ fn main() -> Result<()> {
         let e = wins.iter().sum::<f64>() / wins.len() as f64;
         vec![(e, 100.0 * wins.len() as f64 / rows.len() as f64)]
     };
-    let series = |label, points: &Vec<(f64, f64)>| Series {
+    let series = |label, points| Series {
         label,
-        points: points.clone(),
+        points,
         markers_only: true,
     };
+    let mut runs = vec![series(
+        "the recipe: canonical side, 24M steps, seeds 1-5",
+        recipe,
+    )];
+    for (prefix, label) in GROUPS {
+        runs.push(series(label, points(&abl, |n| n.starts_with(prefix))?));
+    }
+    runs.push(series("other single runs (ablation/README.md)", others));
+    runs.push(series(
+        "oracle: a table per release, exact state (mean E of its successes)",
+        oracle,
+    ));
     let out = root.join("frontier.png");
     line_chart(
         &out,
         "Robust releases: success against energy, every evaluated run",
         "mean E over 1000 releases (J)",
         "success, both tilts ≤ 10° and landing-ready (%)",
-        &[
-            series("the recipe: canonical side, 24M steps, seeds 1-5", &recipe),
-            series("one-sided, 12M, sharp term 5, seeds 1-5", &before),
-            series("one-sided, 12M, sharp term 20, seeds 1-5", &precise20),
-            series("one-sided, 12M, sharp term 40, seeds 1-5", &precise40),
-            series("one-sided, 24M, sharp term 40, seeds 1-5", &steps24m),
-            series("canonical side, 12M, seeds 1-5", &canonical),
-            series("the recipe, energy to 2 per J, seeds 1-5", &energy_end2),
-            series("the recipe, 3 epochs a rollout", &epochs3),
-            series("other single runs (ablation/README.md)", &others),
-            series(
-                "oracle: a table per release, exact state (mean E of its successes)",
-                &oracle,
-            ),
-        ],
+        &runs,
     )?;
     println!("wrote {}", out.display());
     Ok(())
