@@ -63,14 +63,14 @@ pub struct ObservedState {
     /// Rotation taking the front half's axes into world axes (for the
     /// sensors' estimates; not observed).
     pub front_rotation: Matrix3<f64>,
-    /// The firmware's height estimate, m ([`crate::sensors::Sensors::measure`] sets it).
+    /// The firmware's height estimate, m ([`Sensors::measure`] sets it).
     pub estimated_height_m: f64,
     /// The firmware's angular momentum estimate, front half's axes, kg m²/s
-    /// ([`crate::sensors::Sensors::measure`] sets it).
+    /// ([`Sensors::measure`] sets it).
     pub estimated_front_momentum: Vector3<f64>,
     /// The firmware's release side, +1 or −1: the sign of the front
     /// gravity direction's y as it measured it at release
-    /// ([`crate::sensors::Sensors::measure`] sets it). Its mirror image is
+    /// ([`Sensors::measure`] sets it). Its mirror image is
     /// the other side, so a policy can fly every release as one of side +1.
     pub release_side: f64,
 }

@@ -180,9 +180,7 @@ impl CheckpointMeta {
             .validate()
             .or_else(|e| field("model", e.to_string()))
     }
-}
 
-impl CheckpointMeta {
     /// The observation names the normalisation covers (see `obs_names`).
     pub fn obs_names(&self) -> Vec<String> {
         match self.obs_names.is_empty() {
@@ -265,9 +263,7 @@ impl CheckpointMeta {
             resolve("critic_inputs", self.critic_input_names())?,
         ))
     }
-}
 
-impl CheckpointMeta {
     /// Read `checkpoint.json`: a file of another format is refused as
     /// foreign, one of this format whose fields do not parse as corrupt.
     pub fn load(meta_path: &Path) -> Result<Self, CheckpointError> {
