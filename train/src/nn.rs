@@ -6,12 +6,13 @@
 //!   are private, so they could not be checkpointed), and at these sizes a
 //!   dozen candle ops per parameter cost more than the arithmetic;
 //! * tanh is 2σ(2x) − 1, equal to 1e-7 and 3.5–4× faster than candle's, and
-//!   each layer's bias and tanh are one op (`BiasTanh`), not a dozen;
+//!   each layer (matrix product, bias and tanh) is one op (`Layer`), not a
+//!   dozen, calling the `gemm` kernel candle's own matmul calls;
 //! * orthogonal init (CleanRL's `layer_init`) is not in candle-nn;
 //! * [`RunningMeanStd`] is Gymnasium's normalisation wrappers' statistic.
 
 use anyhow::Result;
-use candle_core::{CpuStorage, CustomOp2, Device, Layout, Shape, Tensor, Var};
+use candle_core::{CpuStorage, CustomOp3, Device, Layout, Shape, Tensor, Var};
 use cat_env::ACT_DIM;
 use cat_policies::checkpoint::NamedTensors;
 use rand_chacha::ChaCha8Rng;
@@ -166,13 +167,12 @@ impl Net {
         Ok(candle_nn::ops::sigmoid(&x.affine(2.0, 0.0)?)?.affine(2.0, -1.0)?)
     }
 
-    /// A 3-layer MLP, tanh between the layers. Each layer is a matrix product
-    /// and one [`BiasTanh`]: the bias and the activation in one op.
+    /// A 3-layer MLP, tanh between the layers, each layer one [`Layer`] op.
     fn mlp(&self, layers: &[(usize, usize); 3], x: &Tensor) -> Result<Tensor> {
         let mut h = x.clone();
         for (k, &(w, b)) in layers.iter().enumerate() {
             let (w, b) = (self.vars[w].as_tensor(), self.vars[b].as_tensor());
-            h = h.matmul(&w.t()?)?.apply_op2(b, BiasTanh::new(k < 2))?;
+            h = h.apply_op3(w, b, Layer::new(k < 2, k > 0))?;
         }
         Ok(h)
     }
@@ -206,26 +206,33 @@ impl Net {
     }
 }
 
-/// A layer's bias and activation as one candle op: `y = act(z)`, `z = a + b`
-/// with the bias `b` added to every row of `a`, and `act` the tanh as
-/// 2σ(2z) − 1 ([`Net::tanh`]) or none (the heads).
+/// A whole layer as one candle op: `y = act(x Wᵀ + b)`, with the bias `b`
+/// added to every row and `act` the tanh as 2σ(2z) − 1 ([`Net::tanh`]) or
+/// none (the heads).
 ///
 /// The same arithmetic, in the same order, as the chain of candle ops it
-/// replaces (`a + 1·bᵀ`, `affine`, `sigmoid`, `affine`, and their backward
-/// passes with their gradient sums from zero), so the weights stay the same
-/// bit for bit (`fused_layer_is_the_op_chain_bit_for_bit`). That chain was a
-/// dozen ops and buffers per layer; `perf` showed their passes, allocations
-/// and zeroing as about a fifth of a robust run.
-struct BiasTanh {
+/// replaces (`x.matmul(&w.t())`, `+ 1·bᵀ`, `affine`, `sigmoid`, `affine`,
+/// and their backward passes with their gradient sums from zero), so the
+/// weights stay the same bit for bit (`fused_layer_is_the_op_chain_bit_for_bit`):
+/// the product is the `gemm` call candle's CPU matmul makes, with the same
+/// strides. What the chain spent besides the arithmetic goes: its dozen ops
+/// a layer, each with its buffer, their zeroed gradient sums, and, on the
+/// input layer (`input_grad: false`), the gradient of the minibatch itself,
+/// a matrix product whose result nothing read.
+struct Layer {
     tanh: bool,
+    /// Whether the backward pass returns the gradient of the input `x`
+    /// (false on the input layer: `x` is the data).
+    input_grad: bool,
     /// σ(2z) of the forward pass, row-major, kept for the backward pass.
     sigma: std::sync::Mutex<Vec<f32>>,
 }
 
-impl BiasTanh {
-    fn new(tanh: bool) -> Self {
-        BiasTanh {
+impl Layer {
+    fn new(tanh: bool, input_grad: bool) -> Self {
+        Layer {
             tanh,
+            input_grad,
             sigma: std::sync::Mutex::new(Vec::new()),
         }
     }
@@ -235,13 +242,13 @@ impl BiasTanh {
 fn f32_slice<'a>(s: &'a CpuStorage, l: &Layout) -> candle_core::Result<&'a [f32]> {
     match (s, l.contiguous_offsets()) {
         (CpuStorage::F32(v), Some((a, b))) => Ok(&v[a..b]),
-        _ => candle_core::bail!("bias_tanh takes contiguous f32 tensors"),
+        _ => candle_core::bail!("layer takes contiguous f32 tensors"),
     }
 }
 
-impl CustomOp2 for BiasTanh {
+impl CustomOp3 for Layer {
     fn name(&self) -> &'static str {
-        "bias_tanh"
+        "layer"
     }
 
     fn cpu_fwd(
@@ -250,15 +257,23 @@ impl CustomOp2 for BiasTanh {
         l1: &Layout,
         s2: &CpuStorage,
         l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
-        let (a, b) = (f32_slice(s1, l1)?, f32_slice(s2, l2)?);
-        let (rows, cols) = l1.shape().dims2()?;
-        if b.len() != cols {
-            candle_core::bail!("bias_tanh: a bias of {} for {cols} columns", b.len());
+        let (x, w, b) = (f32_slice(s1, l1)?, f32_slice(s2, l2)?, f32_slice(s3, l3)?);
+        let (rows, n_in) = l1.shape().dims2()?;
+        let (n_out, w_in) = l2.shape().dims2()?;
+        if w_in != n_in || b.len() != n_out {
+            candle_core::bail!(
+                "layer: input {rows}×{n_in}, weight {n_out}×{w_in}, bias {}",
+                b.len()
+            );
         }
-        let mut y = Vec::with_capacity(rows * cols);
-        for row in a.chunks_exact(cols) {
-            y.extend(row.iter().zip(b).map(|(a, b)| a + b));
+        // z = x Wᵀ as candle's matmul computes `x.matmul(&w.t())`: x row-major,
+        // Wᵀ as W's transposed view (column stride n_in, row stride 1).
+        let mut y = product(rows, n_out, n_in, (x, 1, n_in), (w, n_in, 1));
+        for row in y.chunks_exact_mut(n_out) {
+            row.iter_mut().zip(b).for_each(|(z, b)| *z += b);
         }
         if self.tanh {
             // affine(2, 0), sigmoid, affine(2, −1), as candle computes them,
@@ -271,41 +286,119 @@ impl CustomOp2 for BiasTanh {
             }
             *self.sigma.lock().expect("not poisoned") = sigma;
         }
-        Ok((CpuStorage::F32(y), l1.shape().clone()))
+        Ok((CpuStorage::F32(y), Shape::from((rows, n_out))))
     }
 
     fn bwd(
         &self,
-        a: &Tensor,
+        x: &Tensor,
+        w: &Tensor,
         b: &Tensor,
         _res: &Tensor,
         grad: &Tensor,
-    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
-        let grad_z = match self.tanh {
-            false => grad.clone(),
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let (rows, n_in) = x.dims2()?;
+        let n_out = w.dims2()?.0;
+        // z's gradient, summed from zero as candle's gradient store sums it.
+        let gz: Vec<f32> = on_host(grad, |g| match self.tanh {
+            false => g.iter().map(|g| 0.0 + g).collect(),
             true => {
                 let sigma = self.sigma.lock().expect("not poisoned");
-                let g = grad.flatten_all()?.to_vec1::<f32>()?;
                 // Each backward step with its sum from zero, as candle's:
                 // affine(2, −1), then sigmoid's g·((1 − σ)σ), then affine(2, 0).
-                let gz: Vec<f32> = g
-                    .iter()
+                g.iter()
                     .zip(sigma.iter())
                     .map(|(g, s)| {
                         let g_sigma = 0.0 + (g * 2.0 + 0.0);
                         let g_2z = 0.0 + g_sigma * ((1.0 - s) * s);
-                        0.0 + (g_2z * 2.0 + 0.0)
+                        0.0 + (0.0 + (g_2z * 2.0 + 0.0))
                     })
-                    .collect();
-                Tensor::from_vec(gz, a.shape(), a.device())?
+                    .collect()
             }
+        })?;
+        let dz = (gz.as_slice(), 1, n_out);
+        // The matmul's backward as candle computes it: x's gradient
+        // `grad_z · (Wᵀ)ᵀ`, and Wᵀ's `xᵀ · grad_z`, which the transpose hands
+        // back to W; the bias's as `1ᵀ · grad_z`, the product with a column of
+        // ones of when the bias entered as `1·bᵀ` (candle's strided row sum was slower).
+        let grad_x = match self.input_grad {
+            true => Some(on_host(w, |w| {
+                product(rows, n_in, n_out, dz, (w, 1, n_in))
+            })?),
+            false => None,
         };
-        // The bias's gradient as the product with a column of ones, as when
-        // the bias entered as `1·bᵀ`: candle's strided row sum was slower.
-        let ones = Tensor::ones((a.dims()[0], 1), a.dtype(), a.device())?;
-        let grad_b = ones.t()?.matmul(&grad_z)?.reshape(b.dims())?;
-        Ok((Some(grad_z), Some(grad_b)))
+        let grad_wt = on_host(x, |x| product(n_in, n_out, rows, (x, n_in, 1), dz))?;
+        let grad_b = product(1, n_out, rows, (&vec![1.0; rows], 1, 1), dz);
+        let dev = x.device();
+        Ok((
+            grad_x
+                .map(|g| Tensor::from_vec(g, (rows, n_in), dev))
+                .transpose()?,
+            Some(Tensor::from_vec(grad_wt, (n_in, n_out), dev)?.t()?),
+            Some(Tensor::from_vec(grad_b, b.dims(), dev)?),
+        ))
     }
+}
+
+/// `f` of a contiguous f32 tensor's elements, read where they lie.
+fn on_host<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> candle_core::Result<R> {
+    let (storage, layout) = t.storage_and_layout();
+    match &*storage {
+        candle_core::Storage::Cpu(s) => Ok(f(f32_slice(s, layout)?)),
+        _ => candle_core::bail!("layer runs on the CPU"),
+    }
+}
+
+/// `lhs · rhs`, m × k by k × n, into a new row-major m × n buffer: the
+/// `gemm` call candle's CPU matmul makes, with the same strides, on this
+/// thread (the shards are the parallelism). Each operand is its elements
+/// with their column and row strides.
+fn product(
+    m: usize,
+    n: usize,
+    k: usize,
+    lhs: (&[f32], usize, usize),
+    rhs: (&[f32], usize, usize),
+) -> Vec<f32> {
+    let last = |(v, cs, rs): (&[f32], usize, usize), rows: usize, cols: usize| {
+        assert!(
+            (rows - 1) * rs + (cols - 1) * cs < v.len(),
+            "operand too short"
+        );
+    };
+    assert!(m > 0 && n > 0 && k > 0, "an empty product");
+    last(lhs, m, k);
+    last(rhs, k, n);
+    let mut dst: Vec<f32> = Vec::with_capacity(m * n);
+    // SAFETY: the operands hold every element their strides reach (checked
+    // above), and the destination has room for m × n. With `read_dst` false
+    // gemm writes every destination element without reading it (α is zeroed
+    // and β = 1 scales the product), so all m × n are set when it returns.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            false,
+            lhs.0.as_ptr(),
+            lhs.1 as isize,
+            lhs.2 as isize,
+            rhs.0.as_ptr(),
+            rhs.1 as isize,
+            rhs.2 as isize,
+            0.0,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        );
+        dst.set_len(m * n);
+    }
+    dst
 }
 
 /// Adam whose moments we own (candle-nn's are private), so they can be
@@ -427,7 +520,7 @@ mod tests {
         assert_eq!(adam.step, 2);
     }
 
-    /// The layer as the chain of candle ops that [`BiasTanh`] replaces.
+    /// The layer as the chain of candle ops that [`Layer`] replaces.
     fn chain_layer(h: &Tensor, w: &Tensor, b: &Tensor, tanh: bool) -> Tensor {
         let ones = Tensor::ones((h.dims()[0], 1), h.dtype(), h.device()).unwrap();
         let z = (h.matmul(&w.t().unwrap()).unwrap()
@@ -441,8 +534,14 @@ mod tests {
 
     #[test]
     fn fused_layer_is_the_op_chain_bit_for_bit() {
+        // A small net, and the robust recipe's sizes: a shard of 512 rows of
+        // the actor's 24 inputs, 128 wide, into the 5 actions.
+        fused_net_is_the_op_chain_bit_for_bit(300, 9, 16, 3);
+        fused_net_is_the_op_chain_bit_for_bit(512, 24, 128, 5);
+    }
+
+    fn fused_net_is_the_op_chain_bit_for_bit(rows: usize, n_in: usize, hidden: usize, out: usize) {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
-        let (rows, n_in, hidden, out) = (300, 9, 16, 3);
         let gauss = |n: usize, scale: f32, rng: &mut ChaCha8Rng| -> Vec<f32> {
             (0..n)
                 .map(|_| scale * Distribution::<f32>::sample(&StandardNormal, rng))
@@ -464,11 +563,14 @@ mod tests {
             var(&[hidden], 1.0, &mut rng),
             var(&[out], 1.0, &mut rng),
         ];
+        // The rows of a shard: a view into its minibatch, past an offset.
         let x = Tensor::from_vec(
-            gauss(rows * n_in, 1.0, &mut rng),
-            (rows, n_in),
+            gauss((rows + 7) * n_in, 1.0, &mut rng),
+            (rows + 7, n_in),
             &Device::Cpu,
         )
+        .unwrap()
+        .narrow(0, 7, rows)
         .unwrap();
         let target =
             Tensor::from_vec(gauss(rows * out, 1.0, &mut rng), (rows, out), &Device::Cpu).unwrap();
@@ -477,11 +579,7 @@ mod tests {
             for k in 0..3 {
                 let (w, b) = (w[k].as_tensor(), b[k].as_tensor());
                 h = match fused {
-                    true => h
-                        .matmul(&w.t().unwrap())
-                        .unwrap()
-                        .apply_op2(b, BiasTanh::new(k < 2))
-                        .unwrap(),
+                    true => h.apply_op3(w, b, Layer::new(k < 2, k > 0)).unwrap(),
                     false => chain_layer(&h, w, b, k < 2),
                 };
             }
