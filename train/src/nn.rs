@@ -319,8 +319,8 @@ impl CustomOp3 for Layer {
         let dz = (gz.as_slice(), 1, n_out);
         // The matmul's backward as candle computes it: x's gradient
         // `grad_z · (Wᵀ)ᵀ`, and Wᵀ's `xᵀ · grad_z`, which the transpose hands
-        // back to W; the bias's as `1ᵀ · grad_z`, the product with a column of
-        // ones of when the bias entered as `1·bᵀ` (candle's strided row sum was slower).
+        // back to W; the bias's as `1ᵀ · grad_z`, a product with a column of
+        // ones as when the bias entered as `1·bᵀ` (candle's strided row sum was slower).
         let grad_x = match self.input_grad {
             true => Some(on_host(w, |w| {
                 product(rows, n_in, n_out, dz, (w, 1, n_in))
