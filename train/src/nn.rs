@@ -440,11 +440,21 @@ impl Adam {
         for (i, (var, g)) in net.vars.iter().zip(grads).enumerate() {
             let x = var.as_tensor();
             let mut w = x.flatten_all()?.to_vec1::<f32>()?;
-            let (m, v) = (&mut self.m[i], &mut self.v[i]);
-            for k in 0..w.len() {
-                m[k] = b1 * m[k] + (1.0 - b1) * g[k];
-                v[k] = b2 * v[k] + (1.0 - b2) * g[k] * g[k];
-                w[k] -= lr * (m[k] / bc1) / ((v[k] / bc2).sqrt() + eps);
+            anyhow::ensure!(
+                self.m[i].len() == w.len() && g.len() == w.len(),
+                "{}: {} weights, {} gradients, {} moments",
+                net.names[i],
+                w.len(),
+                g.len(),
+                self.m[i].len()
+            );
+            // Zipped, not indexed: no bounds checks, so the loop vectorises;
+            // each element's arithmetic is the same, in the same order.
+            let state = self.m[i].iter_mut().zip(self.v[i].iter_mut());
+            for ((w, g), (m, v)) in w.iter_mut().zip(g).zip(state) {
+                *m = b1 * *m + (1.0 - b1) * g;
+                *v = b2 * *v + (1.0 - b2) * g * g;
+                *w -= lr * (*m / bc1) / ((*v / bc2).sqrt() + eps);
             }
             var.set(&Tensor::from_vec(w, x.dims(), &Device::Cpu)?)?;
         }

@@ -354,17 +354,20 @@ impl Trainer {
                 idx.swap(i, self.rng.random_range(0..=i));
             }
             for chunk in idx.chunks_exact(mb) {
-                let m = Minibatch::gather(buf, &adv, &returns, chunk)?;
+                let norm = AdvantageNorm::of(&adv, chunk);
                 // The minibatch's loss is the sum of its shards' (each shard's
                 // mean weighted by its share of the rows), and so is its
                 // gradient: summed in shard order, the same for any thread count.
-                let shards = m.shards(ppo.learner_shards)?;
+                let shards = shard_rows(chunk, ppo.learner_shards);
                 let net = &self.net;
                 let outs: Vec<ShardOut> = self.learner.install(|| {
                     shards
                         .par_iter()
                         .enumerate()
-                        .map(|(k, (sh, w))| shard_loss(net, sh, *w, k == 0, &ppo))
+                        .map(|(k, (rows, w))| {
+                            let m = Minibatch::gather(buf, &adv, norm, &returns, rows)?;
+                            shard_loss(net, &m, *w, k == 0, &ppo)
+                        })
                         .collect::<Result<_>>()
                 })?;
                 let mut grads = outs[0].grads.clone();
@@ -543,7 +546,8 @@ pub fn clip_global_norm(grads: &mut [Vec<f32>], max_norm: f64) {
     }
 }
 
-/// One minibatch as tensors, its advantages normalised.
+/// One shard of a minibatch as tensors, its advantages normalised by the
+/// whole minibatch's mean and std.
 struct Minibatch {
     actor_obs: Tensor,
     critic_obs: Tensor,
@@ -554,48 +558,63 @@ struct Minibatch {
     values: Tensor,
 }
 
-impl Minibatch {
-    /// The minibatch cut into `n` shards of consecutive rows (as even as can
-    /// be), each with its share of the rows. One shard is the minibatch itself.
-    fn shards(&self, n: usize) -> Result<Vec<(Minibatch, f64)>> {
-        let k = self.log_probs.dims()[0];
-        let n = n.clamp(1, k);
-        let mut out = Vec::with_capacity(n);
-        let mut start = 0;
-        for s in 0..n {
-            let len = k / n + usize::from(s < k % n);
-            let cut = |t: &Tensor| t.narrow(0, start, len);
-            out.push((
-                Minibatch {
-                    actor_obs: cut(&self.actor_obs)?,
-                    critic_obs: cut(&self.critic_obs)?,
-                    actions: cut(&self.actions)?,
-                    log_probs: cut(&self.log_probs)?,
-                    advantages: cut(&self.advantages)?,
-                    returns: cut(&self.returns)?,
-                    values: cut(&self.values)?,
-                },
-                len as f64 / k as f64,
-            ));
-            start += len;
-        }
-        Ok(out)
-    }
+/// The minibatch's advantage mean and sample std, which every shard's
+/// advantages are normalised by.
+#[derive(Clone, Copy)]
+struct AdvantageNorm {
+    mean: f32,
+    sd: f32,
+}
 
-    fn gather(buf: &RolloutBuffer, adv: &[f32], ret: &[f32], rows: &[u32]) -> Result<Self> {
+impl AdvantageNorm {
+    fn of(adv: &[f32], rows: &[u32]) -> Self {
+        let n = rows.len() as f32;
+        let mean = rows.iter().map(|&k| adv[k as usize]).sum::<f32>() / n;
+        let sq = rows.iter().map(|&k| (adv[k as usize] - mean).powi(2));
+        let var = sq.sum::<f32>() / (n - 1.0).max(1.0);
+        AdvantageNorm {
+            mean,
+            sd: var.sqrt(),
+        }
+    }
+}
+
+/// A minibatch's rows cut into `n` shards of consecutive rows (as even as
+/// can be), each with its share of the rows. One shard is the minibatch.
+fn shard_rows(rows: &[u32], n: usize) -> Vec<(&[u32], f64)> {
+    let k = rows.len();
+    let n = n.clamp(1, k);
+    let mut out = Vec::with_capacity(n);
+    let mut start = 0;
+    for s in 0..n {
+        let len = k / n + usize::from(s < k % n);
+        out.push((&rows[start..start + len], len as f64 / k as f64));
+        start += len;
+    }
+    out
+}
+
+impl Minibatch {
+    /// The buffers' `rows` as tensors, the advantages normalised by `norm`.
+    fn gather(
+        buf: &RolloutBuffer,
+        adv: &[f32],
+        norm: AdvantageNorm,
+        ret: &[f32],
+        rows: &[u32],
+    ) -> Result<Self> {
         let dev = Device::Cpu;
         let take = |src: &[f32], width: usize| -> Vec<f32> {
-            let row = |&k: &u32| &src[k as usize * width..(k as usize + 1) * width];
-            rows.iter().flat_map(row).copied().collect()
+            let mut out = Vec::with_capacity(rows.len() * width);
+            for &k in rows {
+                out.extend_from_slice(&src[k as usize * width..(k as usize + 1) * width]);
+            }
+            out
         };
         let mut mb_adv = take(adv, 1);
-        let mean = mb_adv.iter().sum::<f32>() / mb_adv.len() as f32;
-        let var = mb_adv.iter().map(|x| (x - mean).powi(2)).sum::<f32>()
-            / (mb_adv.len() as f32 - 1.0).max(1.0);
-        let sd = var.sqrt();
         mb_adv
             .iter_mut()
-            .for_each(|x| *x = (*x - mean) / (sd + 1e-8));
+            .for_each(|x| *x = (*x - norm.mean) / (norm.sd + 1e-8));
         let k = rows.len();
         let (na, nc) = (
             buf.actor_obs.len() / buf.rows(),
@@ -645,23 +664,40 @@ impl RolloutBuffer {
     /// The environments' rollouts of `t_len` steps, step-major.
     fn step_major(per_env: &[EnvRollout], t_len: usize) -> Self {
         let n = per_env.len();
-        let rows = || (0..t_len).flat_map(|t| per_env.iter().map(move |e| &e.steps[t]));
-        RolloutBuffer {
+        let rows = n * t_len;
+        let width = |f: fn(&EnvStep) -> usize| per_env.first().map_or(0, |e| f(&e.steps[0]));
+        let (na, nc) = (width(|s| s.actor_obs.len()), width(|s| s.critic_obs.len()));
+        let mut buf = RolloutBuffer {
             envs: n,
-            actor_obs: rows().flat_map(|s| s.actor_obs.iter().copied()).collect(),
-            critic_obs: rows().flat_map(|s| s.critic_obs.iter().copied()).collect(),
-            raw_obs: rows().flat_map(|s| s.raw_obs).collect(),
-            actions: rows().flat_map(|s| s.action).collect(),
-            log_probs: rows().map(|s| s.log_prob).collect(),
-            values: rows().map(|s| s.value).collect(),
-            rewards: rows().map(|s| s.reward).collect(),
-            truncation_values: rows().map(|s| s.truncation_value).collect(),
-            truncated: rows().map(|s| s.truncated).collect(),
-            dones: rows().map(|s| s.done).collect(),
+            actor_obs: Vec::with_capacity(rows * na),
+            critic_obs: Vec::with_capacity(rows * nc),
+            raw_obs: Vec::with_capacity(rows * OBS_DIM),
+            actions: Vec::with_capacity(rows * ACT_DIM),
+            log_probs: Vec::with_capacity(rows),
+            values: Vec::with_capacity(rows),
+            rewards: Vec::with_capacity(rows),
+            truncation_values: Vec::with_capacity(rows),
+            truncated: Vec::with_capacity(rows),
+            dones: Vec::with_capacity(rows),
             last_values: per_env.iter().map(|e| e.last_value).collect(),
             episodes: per_env.iter().flat_map(|e| e.episodes.clone()).collect(),
             collect_s: 0.0,
+        };
+        for t in 0..t_len {
+            for s in per_env.iter().map(|e| &e.steps[t]) {
+                buf.actor_obs.extend_from_slice(&s.actor_obs);
+                buf.critic_obs.extend_from_slice(&s.critic_obs);
+                buf.raw_obs.extend_from_slice(&s.raw_obs);
+                buf.actions.extend_from_slice(&s.action);
+                buf.log_probs.push(s.log_prob);
+                buf.values.push(s.value);
+                buf.rewards.push(s.reward);
+                buf.truncation_values.push(s.truncation_value);
+                buf.truncated.push(s.truncated);
+                buf.dones.push(s.done);
+            }
         }
+        buf
     }
 }
 
@@ -774,6 +810,78 @@ mod tests {
         let mut small = vec![vec![0.3f32, 0.4]];
         clip_global_norm(&mut small, 1.0);
         assert_eq!(small, vec![vec![0.3, 0.4]]);
+    }
+
+    /// Row `t × envs + e` of every buffer is env e's step t, and a
+    /// minibatch takes whole rows, in the order its indices give.
+    #[test]
+    fn rollouts_are_step_major_and_minibatches_take_whole_rows() {
+        let (n, t_len, na, nc) = (3, 2, 2, 3);
+        // Every value names its env, step and column: 100 e + 10 t + c.
+        let v = |e: usize, t: usize, c: usize| (100 * e + 10 * t + c) as f32;
+        let per_env: Vec<EnvRollout> = (0..n)
+            .map(|e| EnvRollout {
+                steps: (0..t_len)
+                    .map(|t| EnvStep {
+                        raw_obs: std::array::from_fn(|c| v(e, t, c)),
+                        actor_obs: (0..na).map(|c| v(e, t, c)).collect(),
+                        critic_obs: (0..nc).map(|c| v(e, t, c)).collect(),
+                        action: std::array::from_fn(|c| v(e, t, c)),
+                        log_prob: v(e, t, 1),
+                        value: v(e, t, 2),
+                        reward: v(e, t, 3) as f64,
+                        truncation_value: v(e, t, 4),
+                        truncated: e == 1 && t == 0,
+                        done: e == 2,
+                    })
+                    .collect(),
+                episodes: vec![],
+                last_value: v(e, 9, 0),
+            })
+            .collect();
+        let buf = RolloutBuffer::step_major(&per_env, t_len);
+        assert_eq!(buf.rows(), n * t_len);
+        for t in 0..t_len {
+            for e in 0..n {
+                let row = t * n + e;
+                let cols = |w: usize| (0..w).map(|c| v(e, t, c)).collect::<Vec<_>>();
+                assert_eq!(buf.actor_obs[row * na..(row + 1) * na], cols(na));
+                assert_eq!(buf.critic_obs[row * nc..(row + 1) * nc], cols(nc));
+                assert_eq!(
+                    buf.raw_obs[row * OBS_DIM..(row + 1) * OBS_DIM],
+                    cols(OBS_DIM)
+                );
+                assert_eq!(
+                    buf.actions[row * ACT_DIM..(row + 1) * ACT_DIM],
+                    cols(ACT_DIM)
+                );
+                assert_eq!(buf.log_probs[row], v(e, t, 1));
+                assert_eq!(buf.values[row], v(e, t, 2));
+                assert_eq!(buf.rewards[row], v(e, t, 3) as f64);
+                assert_eq!(buf.truncation_values[row], v(e, t, 4));
+                assert_eq!(buf.truncated[row], e == 1 && t == 0);
+                assert_eq!(buf.dones[row], e == 2);
+            }
+        }
+        assert_eq!(buf.last_values, vec![v(0, 9, 0), v(1, 9, 0), v(2, 9, 0)]);
+        let rows = [4u32, 0, 5];
+        let adv: Vec<f32> = (0..buf.rows()).map(|r| r as f32).collect();
+        let ret: Vec<f32> = (0..buf.rows()).map(|r| -(r as f32)).collect();
+        let norm = AdvantageNorm::of(&adv, &rows);
+        let m = Minibatch::gather(&buf, &adv, norm, &ret, &rows).unwrap();
+        let critic = m.critic_obs.to_vec2::<f32>().unwrap();
+        let want: Vec<Vec<f32>> = rows
+            .iter()
+            .map(|&r| buf.critic_obs[r as usize * nc..(r as usize + 1) * nc].to_vec())
+            .collect();
+        assert_eq!(critic, want);
+        assert_eq!(m.returns.to_vec1::<f32>().unwrap(), vec![-4.0, 0.0, -5.0]);
+        // The advantages 4, 0, 5, normalised (sample std 2.6458).
+        let a = m.advantages.to_vec1::<f32>().unwrap();
+        let (mean, sd) = (3.0f32, (7.0f32).sqrt());
+        for (a, r) in a.iter().zip([4.0f32, 0.0, 5.0]) {
+            assert!((a - (r - mean) / (sd + 1e-8)).abs() < 1e-6, "{a}");
+        }
     }
 
     /// The whole algorithm learns: on the paper's drop, a short run's return
