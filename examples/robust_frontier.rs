@@ -35,7 +35,7 @@ fn points(dir: &Path, keep: impl Fn(&str) -> bool) -> Result<Vec<(f64, f64)>> {
 }
 
 /// The runs of `ablation/` drawn as one series each: (file-name prefix, label).
-const GROUPS: [(&str, &str); 7] = [
+const GROUPS: [(&str, &str); 8] = [
     (
         "precise_weight5_seed",
         "one-sided, 12M, sharp term 5, seeds 1-5",
@@ -55,6 +55,7 @@ const GROUPS: [(&str, &str); 7] = [
         "the recipe, energy to 2 per J, seeds 1-5",
     ),
     ("epochs3_seed", "the recipe, 3 epochs a rollout"),
+    ("hidden96_seed", "the recipe, 96-wide layers"),
 ];
 
 fn main() -> Result<()> {

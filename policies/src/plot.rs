@@ -10,8 +10,9 @@ pub struct Series<'a> {
     pub markers_only: bool,
 }
 
-/// Matplotlib's tab10 colours, the grey moved up: ten series before one repeats.
-const COLORS: [RGBColor; 10] = [
+/// Matplotlib's tab10 colours, the grey moved up, then black and a dark
+/// gold: twelve series before one repeats.
+const COLORS: [RGBColor; 12] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -22,6 +23,8 @@ const COLORS: [RGBColor; 10] = [
     RGBColor(140, 86, 75),
     RGBColor(227, 119, 194),
     RGBColor(188, 189, 34),
+    RGBColor(0, 0, 0),
+    RGBColor(150, 110, 0),
 ];
 
 /// A readable tick label: no trailing ".0", thousands as k and millions as M
