@@ -14,9 +14,9 @@
 //!   not treated as terminal.
 //!
 //! Rollouts act on the host through [`cat_policies::LearnedPolicy`], the same
-//! inference `policies eval` uses; candle (one thread) does the learning. Every
-//! random number comes from one seeded ChaCha8 stream, so a seed and `--envs`
-//! fix the final weights bit for bit.
+//! inference `policies eval` uses; candle does the learning, one thread per
+//! minibatch shard. Every random number comes from one seeded ChaCha8
+//! stream, so a seed and `--envs` fix the final weights bit for bit.
 
 use crate::config::{RunConfig, TrainConfig};
 use crate::nn::{Adam, Net, RunningMeanStd};
@@ -665,7 +665,8 @@ impl RolloutBuffer {
     fn step_major(per_env: &[EnvRollout], t_len: usize) -> Self {
         let n = per_env.len();
         let rows = n * t_len;
-        let width = |f: fn(&EnvStep) -> usize| per_env.first().map_or(0, |e| f(&e.steps[0]));
+        let first = per_env.first().and_then(|e| e.steps.first());
+        let width = |f: fn(&EnvStep) -> usize| first.map_or(0, f);
         let (na, nc) = (width(|s| s.actor_obs.len()), width(|s| s.critic_obs.len()));
         let mut buf = RolloutBuffer {
             envs: n,
