@@ -65,8 +65,12 @@ pub struct CheckpointMeta {
     #[serde(default)]
     pub canonical_side: bool,
     pub act_dim: usize,
-    /// Hidden layer widths of actor and critic.
+    /// Hidden layer widths of the actor, and of the critic unless `critic_hidden`.
     pub hidden: Vec<usize>,
+    /// Hidden layer widths of the critic, when not `hidden`'s. Empty: `hidden`
+    /// (written only when they differ, so older checkpoints read the same).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub critic_hidden: Vec<usize>,
     /// Hidden activation: always "tanh".
     pub activation: String,
     /// Running observation mean and variance, and how many samples made them.
@@ -134,6 +138,12 @@ impl CheckpointMeta {
             return field(
                 "hidden",
                 format!("{:?}: each width must be in [1, 4096]", self.hidden),
+            );
+        }
+        if self.critic_hidden.iter().any(|h| !(1..=4096).contains(h)) {
+            return field(
+                "critic_hidden",
+                format!("{:?}: each width must be in [1, 4096]", self.critic_hidden),
             );
         }
         if !(self.obs_clip > 0.0 && self.obs_clip.is_finite()) {
@@ -209,6 +219,14 @@ impl CheckpointMeta {
             names.push(OBS_NAMES[OBS_RELEASE_SIDE].to_string());
         }
         names
+    }
+
+    /// The critic's hidden layer widths (see `critic_hidden`).
+    pub fn critic_widths(&self) -> &[usize] {
+        match self.critic_hidden.is_empty() {
+            true => &self.hidden,
+            false => &self.critic_hidden,
+        }
     }
 
     /// The critic's inputs by name (see `critic_inputs`).

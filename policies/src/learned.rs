@@ -127,9 +127,13 @@ impl LearnedPolicy {
             message,
         };
         meta.check().map_err(corrupt)?;
-        let mlp = |prefix: &str, inputs: usize, out: usize| -> Result<Mlp, CheckpointError> {
+        let mlp = |prefix: &str,
+                   inputs: usize,
+                   hidden: &[usize],
+                   out: usize|
+         -> Result<Mlp, CheckpointError> {
             let mut w = vec![inputs];
-            w.extend(&meta.hidden);
+            w.extend(hidden);
             w.push(out);
             let layers = w
                 .windows(2)
@@ -155,8 +159,18 @@ impl LearnedPolicy {
                 .collect::<Result<Vec<_>, _>>()?;
             Ok(Mlp { layers })
         };
-        let actor = mlp("actor", meta.actor_input_names().len(), meta.act_dim)?;
-        let critic = mlp("critic", meta.critic_input_names().len(), 1)?;
+        let actor = mlp(
+            "actor",
+            meta.actor_input_names().len(),
+            &meta.hidden,
+            meta.act_dim,
+        )?;
+        let critic = mlp(
+            "critic",
+            meta.critic_input_names().len(),
+            meta.critic_widths(),
+            1,
+        )?;
         let log_std = match tensors.get("actor.log_std") {
             Some((s, d)) if *s == vec![meta.act_dim] => d.clone(),
             _ => return Err(corrupt("missing or misshapen actor.log_std".into())),
@@ -224,15 +238,19 @@ mod tests {
     use crate::checkpoint::{safetensors_bytes, CHECKPOINT_FORMAT};
     use cat_env::{RobotModel, OBS_NAMES};
 
-    pub(crate) fn tiny_policy() -> LearnedPolicy {
-        let dense = |i: usize, o: usize, s: f32| Dense {
+    /// An `i`-input, `o`-output layer of small weights scaled by `s`.
+    fn dense(i: usize, o: usize, s: f32) -> Dense {
+        Dense {
             weight: (0..i * o)
                 .map(|k| s * ((k % 7) as f32 - 3.0) / 10.0)
                 .collect(),
             bias: (0..o).map(|k| k as f32 / 100.0).collect(),
             inputs: i,
             outputs: o,
-        };
+        }
+    }
+
+    pub(crate) fn tiny_policy() -> LearnedPolicy {
         let meta = CheckpointMeta {
             format: CHECKPOINT_FORMAT.into(),
             obs_dim: OBS_DIM,
@@ -242,6 +260,7 @@ mod tests {
             canonical_side: false,
             act_dim: ACT_DIM,
             hidden: vec![8, 8],
+            critic_hidden: vec![],
             activation: "tanh".into(),
             obs_mean: vec![0.1; OBS_DIM],
             obs_var: vec![2.0; OBS_DIM],
@@ -307,8 +326,9 @@ mod tests {
     fn checkpoint_fields_that_cannot_be_run_are_refused_by_name() {
         let dir = tempfile::tempdir().unwrap();
         type Spoil = fn(&mut CheckpointMeta);
-        let cases: [(&str, Spoil); 6] = [
+        let cases: [(&str, Spoil); 7] = [
             ("obs_clip", |m| m.obs_clip = -1.0),
+            ("critic_hidden", |m| m.critic_hidden = vec![0, 8]),
             ("obs_mean[3]", |m| m.obs_mean[3] = 1e308),
             ("obs_var[0]", |m| m.obs_var[0] = -1.0),
             ("activation", |m| m.activation = "relu".into()),
@@ -362,6 +382,38 @@ mod tests {
         let mut bad = back.meta.clone();
         bad.actor_inputs = vec!["a thermometer [sensor]".into()];
         assert!(bad.inputs().unwrap_err().contains("actor_inputs"));
+    }
+
+    /// A critic narrower than the actor: its widths are written, read back,
+    /// and a critic of the actor's widths is refused by the tensor it misses.
+    #[test]
+    fn a_critic_of_its_own_width_round_trips() {
+        let mut p = tiny_policy();
+        p.critic = Mlp {
+            layers: vec![dense(OBS_DIM, 3, 0.3), dense(3, 3, 1.0), dense(3, 1, 1.0)],
+        };
+        p.meta.critic_hidden = vec![3, 3];
+        let dir = tempfile::tempdir().unwrap();
+        let ck = dir.path().join("narrow");
+        p.save(&ck, &[]).unwrap();
+        let back = LearnedPolicy::load(&ck).unwrap();
+        assert_eq!(back, p);
+        assert_eq!(back.meta.critic_widths(), [3, 3]);
+        let obs = [0.3f32; OBS_DIM];
+        assert_eq!(back.value(&obs), p.value(&obs));
+        // Read as a critic of the actor's widths, the weights do not fit.
+        let mut meta = p.meta.clone();
+        meta.critic_hidden.clear();
+        std::fs::write(
+            ck.join("checkpoint.json"),
+            serde_json::to_vec(&meta).unwrap(),
+        )
+        .unwrap();
+        let err = LearnedPolicy::load(&ck).unwrap_err().to_string();
+        assert!(err.contains("critic.0.weight has shape [3, "), "{err}");
+        // An actor-wide critic writes no `critic_hidden`: older readers see the same file.
+        let json = serde_json::to_string(&tiny_policy().meta).unwrap();
+        assert!(!json.contains("critic_hidden"));
     }
 
     #[test]

@@ -39,6 +39,7 @@ fn checkpoint(dir: &Path, preset: Preset) {
         canonical_side: false,
         act_dim: ACT_DIM,
         hidden: vec![4, 4],
+        critic_hidden: vec![],
         activation: "tanh".into(),
         obs_mean: vec![0.0; OBS_DIM],
         obs_var: vec![1.0; OBS_DIM],

@@ -82,6 +82,12 @@ pub struct PpoConfig {
     /// Width of each of the two hidden layers. 64: CleanRL's default.
     #[arg(long, default_value_t = 64)]
     pub hidden: usize,
+    /// Width of the critic's two hidden layers, when not `--hidden`'s. The
+    /// critic only trains the actor and never flies, so its width costs
+    /// training time but nothing on the robot. Unset: `--hidden`.
+    #[arg(long)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub critic_hidden: Option<usize>,
     /// Initial log-std of the Gaussian. −1: explores ±37 % of the servo range at
     /// first; at −0.5 (±60 %) the legs flail, and some runs kept a costly leg swing.
     #[arg(long, default_value_t = -1.0, allow_negative_numbers = true)]
@@ -334,6 +340,12 @@ impl PpoConfig {
             "in [1, 4096]",
         )?;
         check(
+            "critic-hidden",
+            self.critic_width(),
+            (1..=4096).contains(&self.critic_width()),
+            "in [1, 4096]",
+        )?;
+        check(
             "init-log-std",
             self.init_log_std,
             (-20.0..=5.0).contains(&self.init_log_std),
@@ -352,6 +364,11 @@ impl PpoConfig {
             "in (0, 1)",
         )?;
         Ok(())
+    }
+
+    /// Width of the critic's hidden layers: `critic_hidden`, else `hidden`.
+    pub fn critic_width(&self) -> usize {
+        self.critic_hidden.unwrap_or(self.hidden)
     }
 
     /// Updates in a run of `n_envs` environments.

@@ -63,7 +63,6 @@ impl RunningMeanStd {
 pub struct Net {
     pub names: Vec<String>,
     pub vars: Vec<Var>,
-    pub hidden: usize,
     /// Indices into `vars` of each layer's (weight, bias), input layer first.
     actor: [(usize, usize); 3],
     critic: [(usize, usize); 3],
@@ -90,21 +89,21 @@ pub fn orthogonal(rows: usize, cols: usize, gain: f64, rng: &mut ChaCha8Rng) -> 
 }
 
 impl Net {
-    /// Fresh networks of `inputs` (the actor's, the critic's) inputs:
-    /// orthogonal weights (gain √2 hidden, 0.01 actor head, 1 critic head), zero biases.
+    /// Fresh networks of `inputs` inputs and `hidden`-wide hidden layers (the
+    /// actor's, the critic's): orthogonal weights (gain √2 hidden, 0.01 actor
+    /// head, 1 critic head), zero biases.
     pub fn new(
         inputs: [usize; 2],
-        hidden: usize,
+        hidden: [usize; 2],
         init_log_std: f64,
         rng: &mut ChaCha8Rng,
     ) -> Result<Self> {
-        let h = hidden;
         let mut t: NamedTensors = NamedTensors::new();
         let heads = [
-            ("actor", inputs[0], ACT_DIM, 0.01),
-            ("critic", inputs[1], 1, 1.0),
+            ("actor", inputs[0], hidden[0], ACT_DIM, 0.01),
+            ("critic", inputs[1], hidden[1], 1, 1.0),
         ];
-        for (prefix, n_in, out, head_gain) in heads {
+        for (prefix, n_in, h, out, head_gain) in heads {
             let dims = [
                 (n_in, h, 2f64.sqrt()),
                 (h, h, 2f64.sqrt()),
@@ -122,10 +121,11 @@ impl Net {
             "actor.log_std".into(),
             (vec![ACT_DIM], vec![init_log_std as f32; ACT_DIM]),
         );
-        Self::from_tensors(&t, h)
+        Self::from_tensors(&t)
     }
 
-    pub fn from_tensors(t: &NamedTensors, hidden: usize) -> Result<Self> {
+    /// The networks of these named tensors (the layout of `policy.safetensors`).
+    pub fn from_tensors(t: &NamedTensors) -> Result<Self> {
         let mut names = Vec::new();
         let mut vars = Vec::new();
         for (name, (shape, data)) in t {
@@ -155,7 +155,6 @@ impl Net {
         Ok(Net {
             names,
             vars,
-            hidden,
             actor,
             critic,
             log_std,
@@ -499,7 +498,7 @@ mod tests {
     #[test]
     fn adam_takes_the_steps_worked_by_hand() {
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let net = Net::new([cat_env::OBS_DIM; 2], 2, -1.0, &mut rng).unwrap();
+        let net = Net::new([cat_env::OBS_DIM; 2], [2, 2], -1.0, &mut rng).unwrap();
         let mut adam = Adam::new(&net, 1e-5);
         let w0 = net.tensors().unwrap();
         let lr = 0.01;

@@ -2,7 +2,7 @@
 //!
 //! The model is CleanRL's `ppo_continuous_action.py`, and the file reads in
 //! its order: the trainer's state, the rollout, GAE, the learning phase.
-//! * actor and critic MLPs (64-64 tanh), orthogonal init ([`crate::nn`]);
+//! * actor and critic MLPs (64-64 tanh; the critic may take its own width), orthogonal init ([`crate::nn`]);
 //! * a diagonal Gaussian with a state-independent log-std;
 //! * GAE(γ, λ), advantages normalised per minibatch;
 //! * the clipped surrogate, a **clipped** value loss, an entropy bonus, and
@@ -132,7 +132,8 @@ impl Trainer {
             ppo.actor_inputs.actor().len(),
             ppo.actor_inputs.critic().len(),
         ];
-        let net = Net::new(inputs, ppo.hidden, ppo.init_log_std, &mut rng)?;
+        let hidden = [ppo.hidden, ppo.critic_width()];
+        let net = Net::new(inputs, hidden, ppo.init_log_std, &mut rng)?;
         let adam = Adam::new(&net, ppo.adam_eps);
         let updates = ppo.num_updates(n_envs);
         let first = cfg.curriculum.env_config_at(&env_cfg, 0, updates);
@@ -165,7 +166,7 @@ impl Trainer {
 
     /// The current policy with its normalisation, for acting and saving.
     pub fn policy(&self) -> Result<LearnedPolicy> {
-        let hidden = self.cfg.ppo.hidden;
+        let (hidden, critic) = (self.cfg.ppo.hidden, self.cfg.ppo.critic_width());
         let names = |idx: Vec<usize>| idx.iter().map(|&i| OBS_NAMES[i].to_string()).collect();
         let inputs = self.cfg.ppo.actor_inputs;
         let meta = CheckpointMeta {
@@ -177,6 +178,10 @@ impl Trainer {
             canonical_side: self.cfg.ppo.canonical_side,
             act_dim: ACT_DIM,
             hidden: vec![hidden, hidden],
+            critic_hidden: match critic == hidden {
+                true => vec![],
+                false => vec![critic, critic],
+            },
             activation: "tanh".into(),
             obs_mean: self.obs_rms.mean.clone(),
             obs_var: self.obs_rms.var.clone(),

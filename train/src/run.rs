@@ -386,7 +386,7 @@ fn from_checkpoint(ck: &Path, threads: usize) -> Result<Trainer> {
     };
     let mut t = Trainer::new(&run, threads)?;
     let tensors = read_safetensors(&ck.join("policy.safetensors"))?;
-    t.net = Net::from_tensors(&tensors, cfg.ppo.hidden)?;
+    t.net = Net::from_tensors(&tensors)?;
     let opt = read_safetensors(&ck.join("optimizer.safetensors"))?;
     let mut adam = Adam::new(&t.net, cfg.ppo.adam_eps);
     for (i, name) in t.net.names.iter().enumerate() {

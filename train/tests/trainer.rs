@@ -123,6 +123,31 @@ fn a_checkpoint_resumes_with_its_optimiser_state() {
     assert_eq!(r.update, 3);
 }
 
+/// `--critic-hidden`: the critic takes its own width, the actor keeps
+/// `--hidden`'s, and the checkpoint says so and resumes.
+#[test]
+fn a_critic_of_its_own_width_trains_saves_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let ppo = PpoConfig {
+        hidden: 6,
+        critic_hidden: Some(4),
+        ..small()
+    };
+    let mut t = trainer(ppo, Preset::Robust, 1, 3);
+    t.iterate().unwrap();
+    save_checkpoint(&t, dir.path()).unwrap();
+    let loaded = LearnedPolicy::load(dir.path()).unwrap();
+    assert_eq!(loaded.meta.hidden, [6, 6]);
+    assert_eq!(loaded.meta.critic_hidden, [4, 4]);
+    let shapes = loaded.tensors();
+    assert_eq!(shapes["actor.1.weight"].0, [6, 6]);
+    assert_eq!(shapes["critic.1.weight"].0, [4, 4]);
+    let (mut r, _) = resume(&RunDir::open(dir.path()).unwrap(), 1, None).unwrap();
+    assert_eq!(r.policy().unwrap().tensors(), t.policy().unwrap().tensors());
+    r.iterate().unwrap();
+    assert_eq!(r.policy().unwrap().tensors()["critic.1.weight"].0, [4, 4]);
+}
+
 #[test]
 fn exact_sensors_train_without_the_sensor_errors_and_resume_so() {
     use cat_env::SensorErrors;
