@@ -370,7 +370,7 @@ impl Trainer {
                         .par_iter()
                         .enumerate()
                         .map(|(k, (rows, w))| {
-                            let m = Minibatch::gather(buf, &adv, norm, &returns, rows)?;
+                            let m = Shard::gather(buf, &adv, norm, &returns, rows)?;
                             shard_loss(net, &m, *w, k == 0, &ppo)
                         })
                         .collect::<Result<_>>()
@@ -448,7 +448,7 @@ struct ShardOut {
 /// only, unweighted) the entropy bonus.
 fn shard_loss(
     net: &Net,
-    m: &Minibatch,
+    m: &Shard,
     w: f64,
     with_entropy: bool,
     ppo: &crate::config::PpoConfig,
@@ -553,7 +553,7 @@ pub fn clip_global_norm(grads: &mut [Vec<f32>], max_norm: f64) {
 
 /// One shard of a minibatch as tensors, its advantages normalised by the
 /// whole minibatch's mean and std.
-struct Minibatch {
+struct Shard {
     actor_obs: Tensor,
     critic_obs: Tensor,
     actions: Tensor,
@@ -599,7 +599,7 @@ fn shard_rows(rows: &[u32], n: usize) -> Vec<(&[u32], f64)> {
     out
 }
 
-impl Minibatch {
+impl Shard {
     /// The buffers' `rows` as tensors, the advantages normalised by `norm`.
     fn gather(
         buf: &RolloutBuffer,
@@ -625,7 +625,7 @@ impl Minibatch {
             buf.actor_obs.len() / buf.rows(),
             buf.critic_obs.len() / buf.rows(),
         );
-        Ok(Minibatch {
+        Ok(Shard {
             actor_obs: Tensor::from_vec(take(&buf.actor_obs, na), (k, na), &dev)?,
             critic_obs: Tensor::from_vec(take(&buf.critic_obs, nc), (k, nc), &dev)?,
             actions: Tensor::from_vec(take(&buf.actions, ACT_DIM), (k, ACT_DIM), &dev)?,
@@ -874,7 +874,7 @@ mod tests {
         let adv: Vec<f32> = (0..buf.rows()).map(|r| r as f32).collect();
         let ret: Vec<f32> = (0..buf.rows()).map(|r| -(r as f32)).collect();
         let norm = AdvantageNorm::of(&adv, &rows);
-        let m = Minibatch::gather(&buf, &adv, norm, &ret, &rows).unwrap();
+        let m = Shard::gather(&buf, &adv, norm, &ret, &rows).unwrap();
         let critic = m.critic_obs.to_vec2::<f32>().unwrap();
         let want: Vec<Vec<f32>> = rows
             .iter()
