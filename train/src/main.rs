@@ -269,7 +269,11 @@ fn run(cli: Cli, run_cfg: RunConfig, given_total_steps: Option<u64>) -> Result<(
         (trainer.global_step - start_step) as f64 / wall.max(1e-9)
     );
     drop(log);
-    let report = write_report(&trainer.policy()?, &dir.path, cli.eval_episodes, wall)?;
+    // The report's releases and landings on every thread, as in training.
+    let policy = trainer.policy()?;
+    let report = trainer
+        .learner
+        .install(|| write_report(&policy, &dir.path, cli.eval_episodes, wall))?;
     println!("{report}");
     Ok(())
 }
