@@ -35,7 +35,7 @@ fn points(dir: &Path, keep: impl Fn(&str) -> bool) -> Result<Vec<(f64, f64)>> {
 }
 
 /// The runs of `ablation/` drawn as one series each: (file-name prefix, label).
-const GROUPS: [(&str, &str); 8] = [
+const GROUPS: [(&str, &str); 9] = [
     (
         "precise_weight5_seed",
         "one-sided, 12M, sharp term 5, seeds 1-5",
@@ -56,6 +56,7 @@ const GROUPS: [(&str, &str); 8] = [
     ),
     ("epochs3_seed", "the recipe, 3 epochs a rollout"),
     ("hidden96_seed", "the recipe, 96-wide layers"),
+    ("critic64_seed", "the recipe, a 64-wide critic"),
 ];
 
 fn main() -> Result<()> {
