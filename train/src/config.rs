@@ -339,12 +339,9 @@ impl PpoConfig {
             (1..=4096).contains(&self.hidden),
             "in [1, 4096]",
         )?;
-        check(
-            "critic-hidden",
-            self.critic_width(),
-            (1..=4096).contains(&self.critic_width()),
-            "in [1, 4096]",
-        )?;
+        if let Some(w) = self.critic_hidden {
+            check("critic-hidden", w, (1..=4096).contains(&w), "in [1, 4096]")?;
+        }
         check(
             "init-log-std",
             self.init_log_std,
