@@ -2,7 +2,8 @@
 //!
 //! The model is CleanRL's `ppo_continuous_action.py`, and the file reads in
 //! its order: the trainer's state, the rollout, GAE, the learning phase.
-//! * actor and critic MLPs (64-64 tanh; the critic may take its own width), orthogonal init ([`crate::nn`]);
+//! * actor and critic MLPs (64-64 tanh; the critic may take its own width),
+//!   orthogonal init ([`crate::nn`]);
 //! * a diagonal Gaussian with a state-independent log-std;
 //! * GAE(γ, λ), advantages normalised per minibatch;
 //! * the clipped surrogate, a **clipped** value loss, an entropy bonus, and
