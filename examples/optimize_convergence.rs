@@ -24,6 +24,7 @@ fn main() -> anyhow::Result<()> {
         max_step_s: cat_env::flight::DEFAULT_MAX_STEP_S,
         release: Release::paper(),
         land: false,
+        delay_s: 0.0,
     };
     // (method, convergence, final E in J, wall s)
     type Curve = (&'static str, Vec<(usize, f64)>, f64, f64);

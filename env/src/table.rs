@@ -104,6 +104,21 @@ impl ServoTable {
         }
     }
 
+    /// The schedule as a controller with a latency of `delay_s` flies it:
+    /// every row takes effect `delay_s` late, and the servos rest until the
+    /// first one does, as [`crate::CatEnv::step`] applies each command one
+    /// release's latency into its control period.
+    pub fn delayed(&self, delay_s: f64) -> ServoTable {
+        assert!(
+            delay_s.is_finite() && delay_s >= 0.0,
+            "a latency is finite and >= 0 s, not {delay_s}"
+        );
+        ServoTable {
+            times_s: self.times_s.iter().map(|t| t + delay_s).collect(),
+            rates: self.rates.clone(),
+        }
+    }
+
     /// The mirror image of the schedule (both twists reversed,
     /// [`crate::spaces::MIRROR_ACT_SIGN`]): flown from the mirrored release,
     /// it gives the mirrored flight.

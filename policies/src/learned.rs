@@ -233,7 +233,7 @@ impl LearnedPolicy {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::checkpoint::{safetensors_bytes, CHECKPOINT_FORMAT};
     use cat_env::{RobotModel, OBS_NAMES};

@@ -44,6 +44,26 @@ pub struct OptimizeConfig {
     pub release: Release,
     /// Also stop every servo by touch-down (see the module doc).
     pub land: bool,
+    /// The controller's latency, s: each row takes effect this late
+    /// ([`ServoTable::delayed`]), so the table found is the commands to send.
+    pub delay_s: f64,
+}
+
+impl OptimizeConfig {
+    /// The table as the robot's servos receive it.
+    fn flown(&self, table: &ServoTable) -> ServoTable {
+        table.delayed(self.delay_s)
+    }
+
+    /// `table` sent on `model` from this release, to touch-down.
+    fn fly(
+        &self,
+        model: &RobotModel,
+        table: &ServoTable,
+    ) -> Result<(FlightSummary, cat_env::Flight), cat_env::FlightError> {
+        let sent = self.flown(table);
+        fly_table(model, &self.release, &sent, Ending::DROP, self.max_step_s)
+    }
 }
 
 /// With `land`: the cost of each rad/s a joint still turns at touch-down, J.
@@ -65,7 +85,8 @@ struct Scored {
 
 /// Fly `table` and score it.
 fn flight_cost(model: &RobotModel, table: &ServoTable, cfg: &OptimizeConfig) -> Scored {
-    let (s, flight) = fly_table(model, &cfg.release, table, Ending::DROP, cfg.max_step_s)
+    let (s, flight) = cfg
+        .fly(model, table)
         .expect("a checked model and table fly");
     let mut c = cost(&s, cfg.tilt_deg);
     let mut feasible = violation_deg(&s, cfg.tilt_deg) == 0.0;
@@ -90,7 +111,7 @@ pub fn land_in_rapier(
     cfg: &OptimizeConfig,
     stall_torque_nm: Option<f64>,
 ) -> anyhow::Result<LandingReport> {
-    let (_, flight) = fly_table(model, &cfg.release, table, Ending::DROP, cfg.max_step_s)?;
+    let (_, flight) = cfg.fly(model, table)?;
     let mut lc = LandingConfig {
         duration_s: LAND_DURATION_S,
         ..LandingConfig::default()
@@ -224,7 +245,7 @@ fn polish(
         convergence,
         bar,
     } = progress;
-    let t_land = drop_summary(model, start, cfg.max_step_s, &cfg.release).t_end_s;
+    let t_land = drop_summary(model, &cfg.flown(start), cfg.max_step_s, &cfg.release).t_end_s;
     // Rows up to touch-down, and one more so a later landing still has commands.
     let rows = ((t_land / cfg.period_s).ceil() as usize + 1).max(2);
     let limits = model.servos.rate_limit_rad_s;
@@ -372,6 +393,57 @@ pub fn optimize_from_nothing(
 mod tests {
     use super::*;
 
+    /// The oracle's latency: a closed-loop policy's commands, flown open loop
+    /// a release's latency late, are that policy's own flight; on time they
+    /// are not.
+    #[test]
+    fn commands_flown_a_latency_late_are_the_policys_flight() {
+        let policy = crate::learned::tests::tiny_policy();
+        let cfg = cat_env::EnvConfig {
+            randomization: cat_env::Randomization::ROBUST,
+            control_hz: policy.meta.control_hz,
+            max_time_s: policy.meta.max_time_s,
+            ..cat_env::EnvConfig::default()
+        };
+        let mut late_seeds = 0;
+        for seed in 0..6 {
+            let mut env = cat_env::CatEnv::new(cfg).unwrap();
+            let (_, info) = env.reset(Some(seed)).unwrap();
+            let delay_s = env.sensor_errors().latency_periods / cfg.control_hz;
+            let (table, own) = crate::export::commands_table(&policy, &cfg, seed).unwrap();
+            let fly = |delay_s: f64| {
+                let o = OptimizeConfig {
+                    tilt_deg: 10.0,
+                    evals: 0,
+                    period_s: 0.02,
+                    seed: 0,
+                    max_step_s: cfg.max_step_s,
+                    release: info.release,
+                    land: false,
+                    delay_s,
+                };
+                flight_cost(&info.model, &table, &o).summary
+            };
+            let late = fly(delay_s);
+            assert!(
+                (late.t_end_s - own.t_end_s).abs() < 1e-9
+                    && (late.tilt_front_deg - own.tilt_front_deg).abs() < 1e-5
+                    && (late.tilt_back_deg - own.tilt_back_deg).abs() < 1e-5
+                    && (late.energy.total_j() - own.energy.total_j()).abs() < 1e-7,
+                "seed {seed}, {delay_s} s late: {late:?} against {own:?}"
+            );
+            if delay_s > 1e-3 {
+                late_seeds += 1;
+                let on_time = fly(0.0);
+                assert!(
+                    (on_time.energy.total_j() - own.energy.total_j()).abs() > 1e-4,
+                    "seed {seed}: on time {on_time:?}, {own:?}"
+                );
+            }
+        }
+        assert!(late_seeds >= 3, "{late_seeds} of 6 releases have a latency");
+    }
+
     #[test]
     fn mean_command_averages_over_the_window() {
         let t = ServoTable::new(vec![0.0, 0.01], vec![[1.0; 5], [3.0; 5]]).unwrap();
@@ -389,6 +461,7 @@ mod tests {
             max_step_s: cat_env::flight::DEFAULT_MAX_STEP_S,
             release: Release::paper(),
             land: false,
+            delay_s: 0.0,
         };
         let on = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new()
@@ -416,6 +489,7 @@ mod tests {
             max_step_s: cat_env::flight::DEFAULT_MAX_STEP_S,
             release: Release::paper(),
             land: false,
+            delay_s: 0.0,
         };
         // The front twist still turning at touch-down, at 2 rad/s.
         let moving = ServoTable::new(vec![0.0], vec![[0.0, 0.0, 2.0, 0.0, 0.0]]).unwrap();

@@ -142,6 +142,7 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         max_step_s: common.max_step,
         release,
         land,
+        delay_s: 0.0,
     };
     let best = match start {
         Some(p) => optimize_table(&model, &ServoTable::load(&p)?, &cfg)?,
