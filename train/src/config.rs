@@ -98,6 +98,27 @@ pub struct PpoConfig {
     /// Adam ε. 1e-5: CleanRL's.
     #[arg(long, default_value_t = 1e-5)]
     pub adam_eps: f64,
+    /// Open-loop tables to imitate (`train --imitate`): the actor is cloned
+    /// from them before PPO, and their squared error joins PPO's loss.
+    /// Unset: PPO alone.
+    #[arg(skip)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub imitate: Option<Imitation>,
+}
+
+/// Imitation of open-loop tables ([`crate::imitate`]).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Imitation {
+    /// The folder of tables, `release-IIIII.csv` beside `release-IIIII.json`
+    /// (`examples/robust_oracle.rs --tables`).
+    pub tables: std::path::PathBuf,
+    /// Epochs of cloning before the first update.
+    pub epochs: usize,
+    /// Weight of the tables' mean squared error (normalised actions) in
+    /// each minibatch's loss at the first update, falling linearly to 0 at
+    /// the last: DAPG's demonstration term (Rajeswaran et al. 2018). 0:
+    /// cloning only.
+    pub coef: f64,
 }
 
 /// Which observation elements ([`cat_env::OBS_NAMES`]) the actor reads.
@@ -360,6 +381,20 @@ impl PpoConfig {
             finite_pos(self.adam_eps) && self.adam_eps < 1.0,
             "in (0, 1)",
         )?;
+        if let Some(im) = &self.imitate {
+            check(
+                "imitate-epochs",
+                im.epochs,
+                im.epochs <= 100_000,
+                "in [0, 100000]",
+            )?;
+            check(
+                "imitate-coef",
+                im.coef,
+                (0.0..=1e6).contains(&im.coef),
+                "in [0, 1e6]",
+            )?;
+        }
         Ok(())
     }
 

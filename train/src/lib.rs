@@ -2,12 +2,14 @@
 //!
 //! * [`ppo`]: the whole algorithm, in one file that reads like CleanRL's.
 //! * [`nn`]: its network pieces: normalisation, orthogonal init, the MLPs, Adam.
+//! * [`imitate`]: behaviour cloning of open-loop tables, a start for PPO.
 //! * [`config`]: the hyperparameters, the curriculum, the presets' recipes.
 //! * [`run`]: a training run on disk: logs, checkpoints, resume.
 //! * [`report`]: the verdict of a run, with its plots.
 //! * [`tensorboard`]: event files TensorBoard reads.
 
 pub mod config;
+pub mod imitate;
 pub mod nn;
 pub mod ppo;
 pub mod report;

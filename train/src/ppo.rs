@@ -12,7 +12,9 @@
 //! * running observation normalisation (updated after each rollout with what it
 //!   saw) and reward scaling by the running std of the discounted return;
 //! * time-limit truncation bootstrapped (γ V(final obs) added to the reward),
-//!   not treated as terminal.
+//!   not treated as terminal;
+//! * with `imitate`, DAPG's demonstration term: the actor's squared error on
+//!   the tables' commands ([`crate::imitate`]), its weight falling to 0.
 //!
 //! Rollouts act on the host through [`cat_policies::LearnedPolicy`], the same
 //! inference `policies eval` uses; candle does the learning, one thread per
@@ -20,6 +22,7 @@
 //! stream, so a seed and `--envs` fix the final weights bit for bit.
 
 use crate::config::{RunConfig, TrainConfig};
+use crate::imitate::{self, Demonstrations, Targets};
 use crate::nn::{Adam, Net, RunningMeanStd};
 use anyhow::Result;
 use candle_core::{Device, Tensor, D};
@@ -60,6 +63,8 @@ pub struct Trainer {
     pub exact_sensors: bool,
     /// The learning phase's threads (the minibatch shards run on them).
     pub learner: rayon::ThreadPool,
+    /// The flights of the tables to imitate (`PpoConfig::imitate`).
+    pub demos: Option<Demonstrations>,
 }
 
 /// One rollout, step-major: row `step × envs + env` of every buffer.
@@ -100,6 +105,8 @@ pub struct UpdateStats {
     pub clip_fraction: f64,
     pub explained_variance: f64,
     pub learning_rate: f64,
+    /// The actor's mean squared error on the demonstrations (0 without them).
+    pub imitation_loss: f64,
     /// The curriculum's energy weight (reward per J) and release spread
     /// (0 exact drop, 1 the preset's) during the rollout.
     pub energy_weight: f64,
@@ -139,7 +146,15 @@ impl Trainer {
         let updates = ppo.num_updates(n_envs);
         let first = cfg.curriculum.env_config_at(&env_cfg, 0, updates);
         let envs = VecEnv::new(first, n_envs, threads, rng.random())?;
+        let demos = match &ppo.imitate {
+            Some(im) => Some(imitate::fly_tables(
+                &env_cfg,
+                &imitate::load_tables(&im.tables)?,
+            )?),
+            None => None,
+        };
         Ok(Trainer {
+            demos,
             env_cfg,
             preset: run.preset,
             envs,
@@ -351,6 +366,14 @@ impl Trainer {
             learning_rate: lr,
             ..Default::default()
         };
+        // The demonstrations' term (off without `imitate`): its weight falls
+        // linearly to 0 over the run, as an annealed learning rate does.
+        let imitation = match (&self.demos, &ppo.imitate) {
+            (Some(d), Some(im)) if im.coef * frac > 0.0 => {
+                Some((Targets::of(&self.policy()?, d), im.coef * frac))
+            }
+            _ => None,
+        };
         let mut n_mb = 0.0f64;
         let mut idx: Vec<u32> = (0..b as u32).collect();
         let c = ppo.clip_coef;
@@ -379,6 +402,16 @@ impl Trainer {
                 let mut grads = outs[0].grads.clone();
                 for o in &outs[1..] {
                     for (g, h) in grads.iter_mut().zip(&o.grads) {
+                        g.iter_mut().zip(h).for_each(|(g, h)| *g += h);
+                    }
+                }
+                if let Some((targets, weight)) = &imitation {
+                    let rows: Vec<usize> = (0..IMITATION_ROWS)
+                        .map(|_| self.rng.random_range(0..targets.rows()))
+                        .collect();
+                    let (loss, g) = self.learner.install(|| targets.loss(net, &rows, *weight))?;
+                    s.imitation_loss += loss;
+                    for (g, h) in grads.iter_mut().zip(&g) {
                         g.iter_mut().zip(h).for_each(|(g, h)| *g += h);
                     }
                 }
@@ -414,6 +447,7 @@ impl Trainer {
             &mut s.policy_loss,
             &mut s.value_loss,
             &mut s.entropy,
+            &mut s.imitation_loss,
         ] {
             *x /= n_mb.max(1.0);
         }
@@ -430,6 +464,9 @@ impl Trainer {
         Ok(s)
     }
 }
+
+/// Demonstration rows in each minibatch's imitation term.
+const IMITATION_ROWS: usize = 256;
 
 /// One shard's part of a minibatch's update.
 struct ShardOut {
@@ -487,7 +524,7 @@ fn shard_loss(
 }
 
 /// The loss's gradient for every parameter, flat, in the net's order.
-fn gradients(net: &Net, loss: &Tensor) -> Result<Vec<Vec<f32>>> {
+pub(crate) fn gradients(net: &Net, loss: &Tensor) -> Result<Vec<Vec<f32>>> {
     let grads = loss.backward()?;
     let flat = net.vars.iter().map(|v| match grads.get(v.as_tensor()) {
         Some(g) => g.flatten_all()?.to_vec1::<f32>(),

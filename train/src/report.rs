@@ -187,6 +187,15 @@ pub fn write_report(
         "Policy trained on the `{}` preset for {} environment steps ({} updates) in {:.1} s of wall time.\n",
         learned.meta.preset, learned.meta.global_step, learned.meta.update, train_wall_s
     );
+    if let Some(im) = learned.meta.hyperparameters.get("imitate") {
+        let _ = writeln!(
+            s,
+            "Its actor was cloned from the open-loop tables in `{}` for {} epochs first, and their squared error stayed in PPO's loss with a weight of {} falling to 0 (`train --imitate`).\n",
+            im["tables"].as_str().unwrap_or("?"),
+            im["epochs"],
+            im["coef"]
+        );
+    }
     let _ = writeln!(s, "## The model's exact 2 m drop, to touch-down\n");
     let _ = writeln!(
         s,

@@ -221,6 +221,9 @@ impl RunLog {
             ("charts/release_spread", u.release_spread),
             ("charts/SPS", sps),
         ];
+        if t.cfg.ppo.imitate.is_some() {
+            scalars.push(("losses/imitation_loss", u.imitation_loss));
+        }
         if e.count > 0 {
             scalars.extend([
                 ("charts/episodic_return", e.ret),
