@@ -4,7 +4,8 @@
 
 use anyhow::{Context, Result};
 use cat_env::{Preset, RobotModel};
-use cat_train::config::{RunConfig, TrainConfig};
+use cat_train::config::{Imitation, RunConfig, TrainConfig};
+use cat_train::imitate::{clone_actor, CloneConfig};
 use cat_train::ppo::Trainer;
 use cat_train::report::write_report;
 use cat_train::run::{resume, save_checkpoint, EpisodeMeans, RunDir, RunLog};
@@ -87,6 +88,20 @@ struct Cli {
     /// `robust` recipe: 0; docs/landing.md says why).
     #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().still)]
     still_weight: f64,
+    /// Imitate these open-loop tables (`examples/robust_oracle.rs --tables`):
+    /// clone the actor from them before PPO, then keep their squared error
+    /// in PPO's loss (`cat_train::imitate`).
+    #[arg(long)]
+    imitate: Option<PathBuf>,
+    /// With --imitate: epochs of cloning before the first update.
+    #[arg(long, default_value_t = 200, requires = "imitate")]
+    imitate_epochs: usize,
+    /// With --imitate: weight of the tables' squared error in PPO's loss at
+    /// the first update, falling linearly to 0 (0: cloning only). 5: at 6M
+    /// steps it flew at 2.65 J against 3.09 J with 1, at the same success;
+    /// 20 gave the same as 5 (docs/imitation.md).
+    #[arg(long, default_value_t = 5.0, requires = "imitate")]
+    imitate_coef: f64,
     #[command(flatten)]
     train: TrainConfig,
 }
@@ -173,6 +188,13 @@ fn parse_cli() -> Result<(Cli, RunConfig, Option<u64>)> {
     if given("still_weight") {
         run.reward.still = cli.still_weight;
     }
+    if let Some(tables) = &cli.imitate {
+        run.train.ppo.imitate = Some(Imitation {
+            tables: tables.clone(),
+            epochs: cli.imitate_epochs,
+            coef: cli.imitate_coef,
+        });
+    }
     run.exact_sensors = cli.exact_sensors;
     run.seed = cli.seed;
     if let Some(p) = &cli.model {
@@ -211,8 +233,25 @@ fn run(cli: Cli, run_cfg: RunConfig, given_total_steps: Option<u64>) -> Result<(
             let path = cli.out.clone().unwrap_or_else(|| {
                 PathBuf::from("runs").join(chrono::Local::now().format("%Y%m%d-%H%M%S").to_string())
             });
+            // The trainer first: a bad --imitate folder leaves no run folder behind.
+            let mut trainer = Trainer::new(&run_cfg, threads)?;
             let dir = RunDir::create(&path, &run_cfg)?;
-            (Trainer::new(&run_cfg, threads)?, dir)
+            if let (Some(im), Some(demos)) = (&run_cfg.train.ppo.imitate, trainer.demos.clone()) {
+                let t0 = Instant::now();
+                let cfg = CloneConfig {
+                    epochs: im.epochs,
+                    ..CloneConfig::default()
+                };
+                let losses = clone_actor(&mut trainer, &demos, &cfg)?;
+                eprintln!(
+                    "cloned the actor from {} tables ({} steps) in {:.1} s: mean squared error {:.4}",
+                    demos.tilt_deg.len(),
+                    demos.obs.len(),
+                    t0.elapsed().as_secs_f64(),
+                    losses.last().copied().unwrap_or(f64::NAN)
+                );
+            }
+            (trainer, dir)
         }
     };
     let total = trainer.num_updates();
