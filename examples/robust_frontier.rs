@@ -3,9 +3,10 @@
 //! --seed 12345 --json`), beside the per-release oracle's tables. It reads
 //! the committed evaluations in `results/train_robust/` (`seeds/`, the
 //! recipe's five seeds; `ablation/`, the recipes before and one change
-//! each) and
-//! `results/robust_oracle.csv`, and draws
-//! `results/train_robust/frontier.png`.
+//! each) and `results/train_imitate/` (imitating the oracle's tables:
+//! `seeds/`, and `ablation/`, the clone alone and the shorter runs), the
+//! oracles of `results/robust_oracle.csv` and `results/robust_oracle_tables/`,
+//! and draws `results/train_robust/frontier.png`.
 //!
 //! `cargo run --release --example robust_frontier`
 
@@ -85,10 +86,36 @@ fn main() -> Result<()> {
         points,
         markers_only: true,
     };
-    let mut runs = vec![series(
-        "the recipe: canonical side, 24M steps, seeds 1-5",
-        recipe,
-    )];
+    // The oracle that flies its tables the release's latency late, from the
+    // committed policy, tilts within 5° (docs/imitation.md).
+    let late_oracle = {
+        let dir = Path::new("results/robust_oracle_tables");
+        let (mut n, mut wins, mut e) = (0usize, 0usize, 0.0);
+        for entry in std::fs::read_dir(dir)? {
+            let path = entry?.path();
+            if path.extension().is_some_and(|x| x == "json") {
+                let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path)?)?;
+                n += 1;
+                if v["success"].as_bool() == Some(true) {
+                    wins += 1;
+                    e += v["energy_j"].as_f64().context("no energy_j")?;
+                }
+            }
+        }
+        vec![(e / wins as f64, 100.0 * wins as f64 / n as f64)]
+    };
+    let imitate = Path::new("results/train_imitate");
+    let mut runs = vec![
+        series("the recipe: canonical side, 24M steps, seeds 1-5", recipe),
+        series(
+            "imitating the oracle's tables, 12M steps, seeds 1-5",
+            points(&imitate.join("seeds"), |_| true)?,
+        ),
+        series(
+            "imitation: the clone alone, and 6M-step runs (docs/imitation.md)",
+            points(&imitate.join("ablation"), |_| true)?,
+        ),
+    ];
     for (prefix, label) in GROUPS {
         runs.push(series(label, points(&abl, |n| n.starts_with(prefix))?));
     }
@@ -96,6 +123,10 @@ fn main() -> Result<()> {
     runs.push(series(
         "oracle: a table per release, exact state (mean E of its successes)",
         oracle,
+    ));
+    runs.push(series(
+        "oracle, the release's latency, tilts ≤ 5°, from the recipe's seed 1",
+        late_oracle,
     ));
     let out = root.join("frontier.png");
     line_chart(

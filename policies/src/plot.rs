@@ -10,9 +10,9 @@ pub struct Series<'a> {
     pub markers_only: bool,
 }
 
-/// Matplotlib's tab10 colours, the grey moved up, then black and a dark
-/// gold: twelve series before one repeats.
-const COLORS: [RGBColor; 12] = [
+/// Matplotlib's tab10 colours, the grey moved up, then black, a dark gold,
+/// navy, magenta and a dark teal: fifteen series before one repeats.
+const COLORS: [RGBColor; 15] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -25,6 +25,9 @@ const COLORS: [RGBColor; 12] = [
     RGBColor(188, 189, 34),
     RGBColor(0, 0, 0),
     RGBColor(150, 110, 0),
+    RGBColor(0, 0, 128),
+    RGBColor(170, 0, 170),
+    RGBColor(0, 120, 90),
 ];
 
 /// A readable tick label: no trailing ".0", thousands as k and millions as M
