@@ -41,6 +41,11 @@ pub struct KeptTable {
     pub release: u64,
     pub seed: u64,
     pub table: ServoTable,
+    /// The release's drop height as the oracle drew it, m, when its JSON
+    /// says: [`fly_tables`] checks that its own release is the same one.
+    pub drop_height_m: Option<f64>,
+    /// The JSON, for errors.
+    pub path: std::path::PathBuf,
 }
 
 /// Every table in `dir` that has its JSON (a release the oracle finished), in
@@ -71,6 +76,8 @@ pub fn load_tables(dir: &Path) -> Result<Vec<KeptTable>> {
             release,
             seed,
             table,
+            drop_height_m: row["drop_height_m"].as_f64(),
+            path,
         });
     }
     kept.sort_by_key(|k| k.release);
@@ -96,6 +103,15 @@ pub fn fly_tables(cfg: &EnvConfig, tables: &[KeptTable]) -> Result<Demonstration
         .map(|k| {
             let mut env = CatEnv::new(cfg)?;
             let (mut obs, info) = env.reset(Some(k.seed))?;
+            if let Some(h) = k.drop_height_m {
+                anyhow::ensure!(
+                    (h - info.release.com_height_m).abs() <= 1e-9,
+                    "{}: its release dropped from {h} m, this environment's from {} m: \
+                     the tables were made for other releases",
+                    k.path.display(),
+                    info.release.com_height_m
+                );
+            }
             let limits = info.model.servos.rate_limit_rad_s;
             let mut d = Demonstrations::default();
             for step in 0.. {
@@ -262,6 +278,8 @@ mod tests {
                 release: seed,
                 seed,
                 table: table(),
+                drop_height_m: None,
+                path: format!("release-{seed:05}.json").into(),
             })
             .collect()
     }
@@ -476,5 +494,26 @@ mod tests {
         );
         let empty = tempfile::tempdir().unwrap();
         assert!(load_tables(empty.path()).is_err());
+        // A table of another release than the environment draws is refused.
+        let other = tempfile::tempdir().unwrap();
+        let path = other.path().join("release-00000.json");
+        table().save(&path.with_extension("csv")).unwrap();
+        std::fs::write(&path, "{\"seed\": 5, \"drop_height_m\": 9.5}").unwrap();
+        let cfg = EnvConfig {
+            randomization: Randomization::ROBUST,
+            ..EnvConfig::default()
+        };
+        let e = format!(
+            "{:#}",
+            fly_tables(&cfg, &load_tables(other.path()).unwrap())
+                .err()
+                .unwrap()
+        );
+        assert!(e.contains("release-00000.json") && e.contains("9.5"), "{e}");
+        // With its own drop height it flies.
+        let mut env = CatEnv::new(cfg).unwrap();
+        let h = env.reset(Some(5)).unwrap().1.release.com_height_m;
+        std::fs::write(&path, format!("{{\"seed\": 5, \"drop_height_m\": {h}}}")).unwrap();
+        assert!(fly_tables(&cfg, &load_tables(other.path()).unwrap()).is_ok());
     }
 }
