@@ -28,7 +28,7 @@ struct Args {
     minibatch: usize,
     #[arg(long, default_value_t = 1e-3)]
     learning_rate: f64,
-    /// The actor's log-std for PPO after it (the recipe starts at 0).
+    /// The actor's initial log-std for PPO after it (the recipe's: −1).
     #[arg(long, allow_negative_numbers = true)]
     log_std: Option<f64>,
     #[arg(long, default_value_t = 1)]
@@ -69,7 +69,10 @@ fn main() -> anyhow::Result<()> {
     let dir = RunDir::create(&args.out, &run)?;
     let t0 = std::time::Instant::now();
     let mut trainer = Trainer::new(&run, rayon::current_num_threads())?;
-    let demos = trainer.demos.clone().expect("the trainer flies its tables");
+    let demos = trainer
+        .demos
+        .as_ref()
+        .expect("the trainer flies its tables");
     let n = demos.tilt_deg.len() as f64;
     let ok = demos.tilt_deg.iter().filter(|&&t| t <= 10.0).count();
     eprintln!(
@@ -87,7 +90,7 @@ fn main() -> anyhow::Result<()> {
         learning_rate: args.learning_rate,
     };
     let t0 = std::time::Instant::now();
-    let losses = clone_actor(&mut trainer, &demos, &cfg)?;
+    let losses = clone_actor(&mut trainer, &cfg)?;
     for (e, l) in losses.iter().enumerate() {
         if e % 20 == 0 || e + 1 == losses.len() {
             eprintln!("epoch {e}: mean squared error {l:.6}");

@@ -50,19 +50,21 @@ pub struct OptimizeConfig {
 }
 
 impl OptimizeConfig {
-    /// The table as the robot's servos receive it.
-    fn flown(&self, table: &ServoTable) -> ServoTable {
-        table.delayed(self.delay_s)
-    }
-
-    /// `table` sent on `model` from this release, to touch-down.
+    /// `table` sent on `model` from this release, to touch-down: the servos
+    /// receive each row `delay_s` late.
     fn fly(
         &self,
         model: &RobotModel,
         table: &ServoTable,
     ) -> Result<(FlightSummary, cat_env::Flight), cat_env::FlightError> {
-        let sent = self.flown(table);
-        fly_table(model, &self.release, &sent, Ending::DROP, self.max_step_s)
+        let received = table.delayed(self.delay_s);
+        fly_table(
+            model,
+            &self.release,
+            &received,
+            Ending::DROP,
+            self.max_step_s,
+        )
     }
 }
 
@@ -245,7 +247,11 @@ fn polish(
         convergence,
         bar,
     } = progress;
-    let t_land = drop_summary(model, &cfg.flown(start), cfg.max_step_s, &cfg.release).t_end_s;
+    let t_land = cfg
+        .fly(model, start)
+        .expect("a checked model and table fly")
+        .0
+        .t_end_s;
     // Rows up to touch-down, and one more so a later landing still has commands.
     let rows = ((t_land / cfg.period_s).ceil() as usize + 1).max(2);
     let limits = model.servos.rate_limit_rad_s;

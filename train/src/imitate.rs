@@ -217,11 +217,22 @@ impl Targets {
     }
 }
 
-/// Fit the trainer's actor to `demos`: its observation normalisation first
-/// (from the demonstrations, in the networks' frame), then Adam on the mean
-/// squared error of the actor's mean. Returns each epoch's mean loss. The
-/// trainer's own Adam moments are left fresh for PPO.
-pub fn clone_actor(t: &mut Trainer, demos: &Demonstrations, cfg: &CloneConfig) -> Result<Vec<f64>> {
+/// Fit the trainer's actor to its demonstrations ([`Trainer::demos`]): its
+/// observation normalisation first (from the demonstrations, in the
+/// networks' frame), then Adam on the mean squared error of the actor's
+/// mean. Returns each epoch's mean loss. The trainer's own Adam moments are
+/// left fresh for PPO.
+pub fn clone_actor(t: &mut Trainer, cfg: &CloneConfig) -> Result<Vec<f64>> {
+    let demos = t
+        .demos
+        .take()
+        .context("the trainer has no demonstrations to clone")?;
+    let losses = fit(t, &demos, cfg);
+    t.demos = Some(demos);
+    losses
+}
+
+fn fit(t: &mut Trainer, demos: &Demonstrations, cfg: &CloneConfig) -> Result<Vec<f64>> {
     anyhow::ensure!(!demos.obs.is_empty(), "no demonstrations to clone");
     anyhow::ensure!(cfg.minibatch >= 1, "a minibatch of 0 rows");
     let flat: Vec<f32> = {
@@ -342,7 +353,8 @@ mod tests {
         };
         let run = || {
             let mut t = robust_trainer(3);
-            let losses = clone_actor(&mut t, &demos, &cfg).unwrap();
+            t.demos = Some(demos.clone());
+            let losses = clone_actor(&mut t, &cfg).unwrap();
             (t, losses)
         };
         let (t, losses) = run();
@@ -409,12 +421,11 @@ mod tests {
             coef,
         });
         let mut t = Trainer::new(&run, threads).unwrap();
-        let demos = t.demos.clone().unwrap();
         let cfg = CloneConfig {
             epochs: 20,
             ..CloneConfig::default()
         };
-        clone_actor(&mut t, &demos, &cfg).unwrap();
+        clone_actor(&mut t, &cfg).unwrap();
         t
     }
 

@@ -236,13 +236,14 @@ fn run(cli: Cli, run_cfg: RunConfig, given_total_steps: Option<u64>) -> Result<(
             // The trainer first: a bad --imitate folder leaves no run folder behind.
             let mut trainer = Trainer::new(&run_cfg, threads)?;
             let dir = RunDir::create(&path, &run_cfg)?;
-            if let (Some(im), Some(demos)) = (&run_cfg.train.ppo.imitate, trainer.demos.clone()) {
+            if let Some(im) = &run_cfg.train.ppo.imitate {
                 let t0 = Instant::now();
                 let cfg = CloneConfig {
                     epochs: im.epochs,
                     ..CloneConfig::default()
                 };
-                let losses = clone_actor(&mut trainer, &demos, &cfg)?;
+                let losses = clone_actor(&mut trainer, &cfg)?;
+                let demos = trainer.demos.as_ref().expect("cloned from them");
                 eprintln!(
                     "cloned the actor from {} tables ({} steps) in {:.1} s: mean squared error {:.4}",
                     demos.tilt_deg.len(),
