@@ -2,9 +2,12 @@
 //! and whole (`update`), at the default sizes (`ppo_update`: 2 envs × 256
 //! steps, 10 epochs of 4 minibatches, as `PpoConfig::default()` says) and at
 //! the robust recipe's (`ppo_robust`: 16 envs × 256 steps, 5 epochs of 4
-//! minibatches of 1024 in 2 shards, 128-wide), whose whole update sets the
-//! robust run's wall time. Environments and learner on 2 threads, candle's
-//! own matrix products on one, and the `train` binary's allocator.
+//! minibatches of 1024 in 2 shards, 128-wide, with the oracle's tables in
+//! the loss), whose whole update sets the robust run's wall time, and the
+//! same without the tables (`ppo_robust_alone`, `--no-imitate`). Run from the
+//! repository's root, where the recipe's tables are. Environments and
+//! learner on 2 threads, candle's own matrix products on one, and the
+//! `train` binary's allocator.
 
 use cat_train::config::RunConfig;
 use cat_train::ppo::Trainer;
@@ -18,9 +21,12 @@ fn ppo(c: &mut Criterion) {
     let _ = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build_global();
+    let mut alone = RunConfig::robust();
+    alone.train.ppo.imitate = None;
     let runs = [
         ("ppo_update", RunConfig::paper(), 20),
         ("ppo_robust", RunConfig::robust(), 10),
+        ("ppo_robust_alone", alone, 10),
     ];
     for (name, run, samples) in runs {
         let steps = (run.envs * run.train.ppo.num_steps) as u64;

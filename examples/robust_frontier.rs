@@ -1,10 +1,11 @@
 //! Success against energy for every robust run that was evaluated on the
 //! usual 1000 unseen releases (`policies eval --preset robust --episodes 1000
 //! --seed 12345 --json`), beside the per-release oracle's tables. It reads
-//! the committed evaluations in `results/train_robust/` (`seeds/`, the
-//! recipe's five seeds; `ablation/`, the recipes before and one change
-//! each) and `results/train_imitate/` (imitating the oracle's tables:
-//! `seeds/`, and `ablation/`, the clone alone and the shorter runs), the
+//! the committed evaluations in `results/train_robust/` (the recipe,
+//! imitating the oracle's tables: `seeds/`, and `ablation/`, the clone alone
+//! and the shorter runs) and `results/train_robust_ppo/` (PPO alone, the
+//! recipe until 2026-12-22: `seeds/`, and `ablation/`, the recipes before
+//! and one change each), the
 //! oracles of `results/robust_oracle.csv` and `results/robust_oracle_tables/`,
 //! and draws `results/train_robust/frontier.png`.
 //!
@@ -53,17 +54,17 @@ const GROUPS: [(&str, &str); 9] = [
     ("canonical_seed", "canonical side, 12M, seeds 1-5"),
     (
         "energy_end2_seed",
-        "the recipe, energy to 2 per J, seeds 1-5",
+        "PPO alone, energy to 2 per J, seeds 1-5",
     ),
-    ("epochs3_seed", "the recipe, 3 epochs a rollout"),
-    ("hidden96_seed", "the recipe, 96-wide layers"),
-    ("critic64_seed", "the recipe, a 64-wide critic"),
+    ("epochs3_seed", "PPO alone, 3 epochs a rollout"),
+    ("hidden96_seed", "PPO alone, 96-wide layers"),
+    ("critic64_seed", "PPO alone, a 64-wide critic"),
 ];
 
 fn main() -> Result<()> {
-    let root = Path::new("results/train_robust");
-    let recipe = points(&root.join("seeds"), |_| true)?;
-    let abl = root.join("ablation");
+    let ppo = Path::new("results/train_robust_ppo");
+    let ppo_recipe = points(&ppo.join("seeds"), |_| true)?;
+    let abl = ppo.join("ablation");
     // Every other run: one seed of one change each.
     let others = points(&abl, |n| !GROUPS.iter().any(|(p, _)| n.starts_with(p)))?;
     let oracle = {
@@ -104,16 +105,19 @@ fn main() -> Result<()> {
         }
         vec![(e / wins as f64, 100.0 * wins as f64 / n as f64)]
     };
-    let imitate = Path::new("results/train_imitate");
+    let root = Path::new("results/train_robust");
     let mut runs = vec![
-        series("the recipe: canonical side, 24M steps, seeds 1-5", recipe),
         series(
-            "imitating the oracle's tables, 12M steps, seeds 1-5",
-            points(&imitate.join("seeds"), |_| true)?,
+            "the recipe: imitating the oracle's tables, 12M steps, seeds 1-5",
+            points(&root.join("seeds"), |_| true)?,
         ),
         series(
             "imitation: the clone alone, and 6M-step runs (docs/imitation.md)",
-            points(&imitate.join("ablation"), |_| true)?,
+            points(&root.join("ablation"), |_| true)?,
+        ),
+        series(
+            "PPO alone: canonical side, 24M steps, seeds 1-5",
+            ppo_recipe,
         ),
     ];
     for (prefix, label) in GROUPS {
@@ -125,7 +129,7 @@ fn main() -> Result<()> {
         oracle,
     ));
     runs.push(series(
-        "oracle, the release's latency, tilts ≤ 5°, from the recipe's seed 1",
+        "oracle, the release's latency, tilts ≤ 5°, from PPO alone's seed 1",
         late_oracle,
     ));
     let out = root.join("frontier.png");

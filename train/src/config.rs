@@ -106,6 +106,10 @@ pub struct PpoConfig {
     pub imitate: Option<Imitation>,
 }
 
+/// The tables the `robust` recipe imitates, relative to the repository's
+/// root: the per-release oracle's (`examples/robust_oracle.rs`).
+pub const ROBUST_TABLES: &str = "results/robust_oracle_tables";
+
 /// Imitation of open-loop tables ([`crate::imitate`]).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Imitation {
@@ -560,9 +564,10 @@ impl RunConfig {
         let base = RunConfig::paper();
         let mut train = base.train.clone();
         let (ppo, cur) = (&mut train.ppo, &mut train.curriculum);
-        // 24M steps with the canonical side: 97.2 to 98.6 % on each of seeds
-        // 1 to 5; 12M with it gave 75.5 to 98.0 %, 24M without it 88.2 to 98.6 %.
-        ppo.total_steps = 24_000_000;
+        // 12M steps imitating the oracle's tables (below): 98.1 to 98.8 % on
+        // each of seeds 1 to 5 at 2.43 to 2.75 J, in 9 min; PPO alone needed
+        // 24M for 97.2 to 98.6 % at 3.39 to 6.52 J (docs/imitation.md).
+        ppo.total_steps = 12_000_000;
         ppo.canonical_side = true;
         // At 12M steps, 5 epochs took the wall time of 6M with 10, and
         // reached 74.2 % success against 46.6 %.
@@ -577,10 +582,22 @@ impl RunConfig {
         // Minibatches of 1024 split over the two cores.
         ppo.learner_shards = 2;
         // Energy at 2.5/J outweighs 20° to 30° of tilt: cheap but not upright.
-        // Starting at 0.25/J lets the policy find the costlier motions that
-        // cancel a spin before energy is squeezed out (seed 1: 85.1 % against 60.0 %).
-        cur.energy_weight_start = 0.25;
+        // Starting at 0.25/J let the policy find the costlier motions that
+        // cancel a spin before energy is squeezed out
+        // (PPO alone; seed 1: 85.1 % against 60.0 %). Imitating, the clone
+        // already has a motion: the weight holds at 1/J from the start.
+        cur.energy_weight_start = 1.0;
         cur.energy_weight_end = 1.0;
+        // The per-release oracle's 313 tables, cloned before PPO and kept in
+        // its loss: half PPO alone's energy at the same success (5 seeds).
+        ppo.imitate = Some(Imitation {
+            tables: ROBUST_TABLES.into(),
+            epochs: 200,
+            coef: 5.0,
+        });
+        // Exploring ±20 % of the servo range (−1: ±37 %): the first rollouts
+        // fly near the clone.
+        ppo.init_log_std = -1.6;
         RunConfig {
             preset: Preset::Robust,
             // Some credit out to 30° of tilt, where most robust landings start.

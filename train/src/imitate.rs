@@ -295,8 +295,10 @@ mod tests {
             .collect()
     }
 
+    /// The robust recipe, without the repository's tables.
     fn robust_trainer(seed: u64) -> Trainer {
         let mut run = RunConfig::robust();
+        run.train.ppo.imitate = None;
         run.seed = seed;
         run.envs = 2;
         run.train.ppo.hidden = 32;

@@ -4,7 +4,7 @@
 
 use anyhow::{Context, Result};
 use cat_env::{Preset, RobotModel};
-use cat_train::config::{Imitation, RunConfig, TrainConfig};
+use cat_train::config::{RunConfig, TrainConfig};
 use cat_train::imitate::{clone_actor, CloneConfig};
 use cat_train::ppo::Trainer;
 use cat_train::report::write_report;
@@ -43,8 +43,9 @@ struct Cli {
     /// --envs, --total-steps, --learning-rate, --update-epochs,
     /// --energy-weight-start, --energy-weight-end, --bound-coef,
     /// --precise-weight, --precise-scale, --still-weight, --hidden,
-    /// --actor-inputs, --canonical-side and --learner-shards change; flags
-    /// given on the command line win.
+    /// --actor-inputs, --canonical-side, --learner-shards and --init-log-std
+    /// change, and it imitates the oracle's tables (--imitate); flags given
+    /// on the command line win.
     #[arg(long, value_enum, default_value_t = Preset::Paper)]
     preset: Preset,
     /// Run folder (default: `runs/<timestamp>`).
@@ -90,18 +91,22 @@ struct Cli {
     still_weight: f64,
     /// Imitate these open-loop tables (`examples/robust_oracle.rs --tables`):
     /// clone the actor from them before PPO, then keep their squared error
-    /// in PPO's loss (`cat_train::imitate`).
-    #[arg(long)]
+    /// in PPO's loss (`cat_train::imitate`). The `robust` recipe imitates
+    /// `results/robust_oracle_tables`, relative to the working folder.
+    #[arg(long, conflicts_with = "no_imitate")]
     imitate: Option<PathBuf>,
-    /// With --imitate: epochs of cloning before the first update.
-    #[arg(long, default_value_t = 200, requires = "imitate")]
-    imitate_epochs: usize,
-    /// With --imitate: weight of the tables' squared error in PPO's loss at
-    /// the first update, falling linearly to 0 (0: cloning only). 5: at 6M
-    /// steps it flew at 2.65 J against 3.09 J with 1, at the same success;
-    /// 20 gave the same as 5 (docs/imitation.md).
-    #[arg(long, default_value_t = 5.0, requires = "imitate")]
-    imitate_coef: f64,
+    /// PPO alone: no tables, even the `robust` recipe's.
+    #[arg(long)]
+    no_imitate: bool,
+    /// Epochs of cloning before the first update (default 200).
+    #[arg(long, conflicts_with = "no_imitate")]
+    imitate_epochs: Option<usize>,
+    /// Weight of the tables' squared error in PPO's loss at the first update,
+    /// falling linearly to 0 (0: cloning only). Default 5: at 6M steps it
+    /// flew at 2.65 J against 3.09 J with 1, at the same success; 20 gave the
+    /// same as 5 (docs/imitation.md).
+    #[arg(long, conflicts_with = "no_imitate")]
+    imitate_coef: Option<f64>,
     #[command(flatten)]
     train: TrainConfig,
 }
@@ -188,12 +193,46 @@ fn parse_cli() -> Result<(Cli, RunConfig, Option<u64>)> {
     if given("still_weight") {
         run.reward.still = cli.still_weight;
     }
+    if cli.no_imitate {
+        run.train.ppo.imitate = None;
+    }
     if let Some(tables) = &cli.imitate {
-        run.train.ppo.imitate = Some(Imitation {
-            tables: tables.clone(),
-            epochs: cli.imitate_epochs,
-            coef: cli.imitate_coef,
-        });
+        // On a preset without tables, the `robust` recipe's epochs and weight.
+        let recipe = RunConfig::robust().train.ppo.imitate;
+        let im = run
+            .train
+            .ppo
+            .imitate
+            .get_or_insert_with(|| recipe.expect("it imitates"));
+        im.tables = tables.clone();
+    }
+    match run.train.ppo.imitate.as_mut() {
+        Some(im) => {
+            im.epochs = cli.imitate_epochs.unwrap_or(im.epochs);
+            im.coef = cli.imitate_coef.unwrap_or(im.coef);
+            anyhow::ensure!(
+                im.tables.is_dir(),
+                "--imitate: {} is not a folder of tables{}",
+                im.tables.display(),
+                if cli.imitate.is_none() {
+                    " (the `robust` recipe imitates the committed tables: run from the \
+                     repository's root, or give --imitate DIR, or --no-imitate for PPO alone)"
+                } else {
+                    ""
+                }
+            );
+        }
+        None => {
+            for (flag, given) in [
+                ("--imitate-epochs", cli.imitate_epochs.is_some()),
+                ("--imitate-coef", cli.imitate_coef.is_some()),
+            ] {
+                anyhow::ensure!(
+                    !given,
+                    "{flag} needs tables to imitate: --imitate DIR (the `robust` recipe has its own)"
+                );
+            }
+        }
     }
     run.exact_sensors = cli.exact_sensors;
     run.seed = cli.seed;
@@ -244,9 +283,10 @@ fn run(cli: Cli, run_cfg: RunConfig, given_total_steps: Option<u64>) -> Result<(
                 };
                 let losses = clone_actor(&mut trainer, &cfg)?;
                 let demos = trainer.demos.as_ref().expect("cloned from them");
+                let n = demos.tilt_deg.len();
                 eprintln!(
-                    "cloned the actor from {} tables ({} steps) in {:.1} s: mean squared error {:.4}",
-                    demos.tilt_deg.len(),
+                    "cloned the actor from {n} table{} ({} steps) in {:.1} s: mean squared error {:.4}",
+                    if n == 1 { "" } else { "s" },
                     demos.obs.len(),
                     t0.elapsed().as_secs_f64(),
                     losses.last().copied().unwrap_or(f64::NAN)

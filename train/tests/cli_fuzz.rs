@@ -2,6 +2,8 @@
 //! huge values: each run ends by itself within seconds, with a result or a
 //! clear error, never a panic.
 
+mod common;
+
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -105,15 +107,7 @@ fn numeric_flags_never_panic_or_hang() {
 #[test]
 fn imitation_flags_never_panic_or_hang() {
     let dir = tempfile::tempdir().unwrap();
-    // One table, as the oracle keeps it: a second of still servos, then a twist.
-    let tables = dir.path().join("tables");
-    std::fs::create_dir(&tables).unwrap();
-    std::fs::write(
-        tables.join("release-00000.csv"),
-        "t_s,servo2,servo3,servo5,servo7,servo9\n0,0,0,6,0,6\n0.4,0,0,0,0,0\n",
-    )
-    .unwrap();
-    std::fs::write(tables.join("release-00000.json"), "{\"seed\": 3}").unwrap();
+    let tables = common::tables_dir(dir.path());
     let extra = vec![
         "--preset".into(),
         "robust".into(),

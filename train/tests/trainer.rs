@@ -1,5 +1,7 @@
 //! The trainer: bit-for-bit determinism, checkpoints that resume, bad folders refused.
 
+mod common;
+
 use cat_env::Preset;
 use cat_policies::LearnedPolicy;
 use cat_train::config::{PpoConfig, RunConfig, TrainConfig};
@@ -326,12 +328,17 @@ fn the_robust_preset_brings_its_recipe_and_the_command_line_still_wins() {
         LearnedPolicy::load(&dir.path().join(out)).unwrap().meta
     };
     let run = |preset: &str, out: &str| run_with(preset, out, &[]);
-    let robust = run("robust", "r");
+    let tables = common::tables_dir(dir.path());
+    let tables = tables.to_str().unwrap();
+    let robust = run_with("robust", "r", &["--imitate", tables]);
     let h = &robust.hyperparameters;
     assert_eq!(robust.hidden, [128, 128]);
     assert_eq!(h["learning_rate"], 1e-3);
-    assert_eq!(h["energy_weight_start"], 0.25);
+    assert_eq!(h["energy_weight_start"], 1.0);
     assert_eq!(h["energy_weight_end"], 1.0);
+    assert_eq!(h["init_log_std"], -1.6);
+    let recipe = serde_json::json!({"tables": tables, "epochs": 200, "coef": 5.0});
+    assert_eq!(h["imitate"], recipe);
     assert_eq!(h["bound_coef"], 0.01);
     assert_eq!(h["update_epochs"], 5);
     assert_eq!(h["canonical_side"], true);
@@ -341,8 +348,29 @@ fn the_robust_preset_brings_its_recipe_and_the_command_line_still_wins() {
     // Given on the command line: kept.
     assert_eq!(h["total_steps"], 256);
     assert_eq!(robust.trainer_state["num_envs"], 2);
-    let one_sided = run_with("robust", "r1", &["--canonical-side", "false"]);
+    let one_sided = run_with(
+        "robust",
+        "r1",
+        &["--canonical-side", "false", "--no-imitate"],
+    );
     assert!(!one_sided.canonical_side);
+    assert!(one_sided.hyperparameters.get("imitate").is_none());
+    let own = [
+        "--imitate",
+        tables,
+        "--imitate-epochs",
+        "3",
+        "--imitate-coef",
+        "0.5",
+    ];
+    let own = run_with("robust", "r2", &own).hyperparameters;
+    let want = serde_json::json!({"tables": tables, "epochs": 3, "coef": 0.5});
+    assert_eq!(own["imitate"], want);
+    // On `paper`, --imitate brings the robust recipe's epochs and weight.
+    assert_eq!(
+        run_with("paper", "p1", &["--imitate", tables]).hyperparameters["imitate"],
+        recipe
+    );
     let paper = run("paper", "p");
     assert_eq!(paper.hidden, [64, 64]);
     assert_eq!(paper.trainer_state["reward"]["still"], 10.0);
@@ -467,6 +495,43 @@ fn a_run_killed_before_its_first_checkpoint_restarts_from_the_beginning() {
         .all(|r| r.split(',').count() == cat_train::run::PROGRESS_COLUMNS));
     assert!(rows[1].starts_with("1,128,") && rows[2].starts_with("2,256,"));
     assert!(out.join(RUN_FILE).is_file() && LearnedPolicy::load(&out).is_ok());
+}
+
+#[test]
+fn the_robust_recipe_without_its_tables_says_where_they_should_be_and_leaves_nothing() {
+    // Tests run in the crate's folder; the tables are the repository's.
+    let dir = tempfile::tempdir().unwrap();
+    let attempt = |args: &[&str]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_train"))
+            .current_dir(dir.path())
+            .args(TINY)
+            .args(["--quiet", "--out", "run"])
+            .args(args)
+            .stdout(Stdio::null())
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "{args:?}");
+        assert!(!dir.path().join("run").exists(), "{args:?}");
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let err = attempt(&["--preset", "robust"]);
+    assert!(
+        err.contains("results/robust_oracle_tables is not a folder of tables")
+            && err.contains("--no-imitate"),
+        "{err}"
+    );
+    let err = attempt(&["--preset", "robust", "--imitate", "nowhere"]);
+    assert!(err.contains("nowhere is not a folder of tables"), "{err}");
+    let err = attempt(&["--imitate-coef", "2"]);
+    assert!(err.contains("--imitate-coef needs tables"), "{err}");
+    let err = attempt(&[
+        "--preset",
+        "robust",
+        "--no-imitate",
+        "--imitate-epochs",
+        "9",
+    ]);
+    assert!(err.contains("cannot be used with"), "{err}");
 }
 
 #[test]
