@@ -2,8 +2,8 @@
 //! usual 1000 unseen releases (`policies eval --preset robust --episodes 1000
 //! --seed 12345 --json`), beside the per-release oracle's tables. It reads
 //! the committed evaluations in `results/train_robust/` (the recipe,
-//! imitating the oracle's tables: `seeds/`, and `ablation/`, the clone alone
-//! and the shorter runs) and `results/train_robust_ppo/` (PPO alone, the
+//! imitating the oracle's tables: `seeds/`, and `ablation/`, the clone alone,
+//! the shorter runs and the run on 701 tables) and `results/train_robust_ppo/` (PPO alone, the
 //! recipe until 2026-12-22: `seeds/`, and `ablation/`, the recipes before
 //! and one change each), the
 //! oracles of `results/robust_oracle.csv` and `results/robust_oracle_tables/`,
@@ -112,7 +112,7 @@ fn main() -> Result<()> {
             points(&root.join("seeds"), |_| true)?,
         ),
         series(
-            "imitation: the clone alone, and 6M-step runs (docs/imitation.md)",
+            "imitation: the clone alone, 6M-step runs, 701 tables (docs/imitation.md)",
             points(&root.join("ablation"), |_| true)?,
         ),
         series(
