@@ -2,8 +2,10 @@
 //! huge values: each run ends by itself within seconds, with a result or a
 //! clear error, never a panic.
 
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+#[path = "../../tests/support/bounded.rs"]
+mod bounded;
+
+use std::time::Duration;
 
 const VALUES: [&str; 7] = [
     "NaN",
@@ -17,38 +19,7 @@ const VALUES: [&str; 7] = [
 
 /// Run `policies args`; panics unless it ended within `limit` without panicking.
 fn run_bounded(args: &[String], limit: Duration) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_policies"))
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let t0 = Instant::now();
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        if t0.elapsed() > limit {
-            child.kill().unwrap();
-            panic!(
-                "`policies {}` was still running after {limit:?}",
-                args.join(" ")
-            );
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    let mut err = String::new();
-    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
-    assert!(
-        !err.contains("panicked") && status.code() != Some(101),
-        "`policies {}` panicked: {err}",
-        args.join(" ")
-    );
-    assert!(
-        status.success() || err.contains("error"),
-        "`policies {}` failed without saying why: {err}",
-        args.join(" ")
-    );
+    bounded::run_bounded(env!("CARGO_BIN_EXE_policies"), args, limit);
 }
 
 #[test]

@@ -14,12 +14,11 @@
 //! same weights.
 
 use crate::nn::{Adam, Net};
-use crate::ppo::{gradients, Trainer};
+use crate::ppo::{gradients, shuffle, Trainer};
 use anyhow::{Context, Result};
 use candle_core::{Device, Tensor};
 use cat_env::{ActionMode, CatEnv, EnvConfig, ServoTable, ACT_DIM, OBS_DIM};
 use cat_policies::LearnedPolicy;
-use rand::Rng;
 use rayon::prelude::*;
 use std::path::Path;
 
@@ -250,9 +249,7 @@ fn fit(t: &mut Trainer, demos: &Demonstrations, cfg: &CloneConfig) -> Result<Vec
     let mut idx: Vec<usize> = (0..rows).collect();
     let mut losses = Vec::with_capacity(cfg.epochs);
     for _ in 0..cfg.epochs {
-        for i in (1..rows).rev() {
-            idx.swap(i, t.rng.random_range(0..=i));
-        }
+        shuffle(&mut idx, &mut t.rng);
         let (mut sum, mut n) = (0.0, 0usize);
         for chunk in idx.chunks(cfg.minibatch) {
             let (loss, grads) = targets.loss(&t.net, chunk, 1.0)?;

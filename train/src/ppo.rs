@@ -378,10 +378,7 @@ impl Trainer {
         let mut idx: Vec<u32> = (0..b as u32).collect();
         let c = ppo.clip_coef;
         'epochs: for _ in 0..ppo.update_epochs {
-            // Fisher-Yates with our own RNG.
-            for i in (1..idx.len()).rev() {
-                idx.swap(i, self.rng.random_range(0..=i));
-            }
+            shuffle(&mut idx, &mut self.rng);
             for chunk in idx.chunks_exact(mb) {
                 let norm = AdvantageNorm::of(&adv, chunk);
                 // The minibatch's loss is the sum of its shards' (each shard's
@@ -401,9 +398,7 @@ impl Trainer {
                 })?;
                 let mut grads = outs[0].grads.clone();
                 for o in &outs[1..] {
-                    for (g, h) in grads.iter_mut().zip(&o.grads) {
-                        g.iter_mut().zip(h).for_each(|(g, h)| *g += h);
-                    }
+                    add_gradients(&mut grads, &o.grads);
                 }
                 if let Some((targets, weight)) = &imitation {
                     let rows: Vec<usize> = (0..IMITATION_ROWS)
@@ -411,9 +406,7 @@ impl Trainer {
                         .collect();
                     let (loss, g) = self.learner.install(|| targets.loss(net, &rows, *weight))?;
                     s.imitation_loss += loss;
-                    for (g, h) in grads.iter_mut().zip(&g) {
-                        g.iter_mut().zip(h).for_each(|(g, h)| *g += h);
-                    }
+                    add_gradients(&mut grads, &g);
                 }
                 clip_global_norm(&mut grads, ppo.max_grad_norm);
                 self.adam.step(&self.net, &grads, lr)?;
@@ -521,6 +514,20 @@ fn shard_loss(
         value_loss: v_loss.to_scalar::<f32>()? as f64 * w,
         entropy: entropy.to_scalar::<f32>()? as f64,
     })
+}
+
+/// Fisher-Yates with our own RNG: the same order for a seed on any platform.
+pub(crate) fn shuffle<T>(v: &mut [T], rng: &mut ChaCha8Rng) {
+    for i in (1..v.len()).rev() {
+        v.swap(i, rng.random_range(0..=i));
+    }
+}
+
+/// `grads += other`, parameter by parameter (both flat, in the net's order).
+fn add_gradients(grads: &mut [Vec<f32>], other: &[Vec<f32>]) {
+    for (g, h) in grads.iter_mut().zip(other) {
+        g.iter_mut().zip(h).for_each(|(g, h)| *g += h);
+    }
 }
 
 /// The loss's gradient for every parameter, flat, in the net's order.

@@ -2,10 +2,11 @@
 //! huge values: each run ends by itself within seconds, with a result or a
 //! clear error, never a panic.
 
+#[path = "../../tests/support/bounded.rs"]
+mod bounded;
 mod common;
 
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 const VALUES: [&str; 7] = [
     "NaN",
@@ -59,38 +60,17 @@ const FLAGS: [&str; 35] = [
 /// failure says why.
 fn ends_with_a_result_or_an_error(extra: &[String], flag: &str, v: &str, out: &std::path::Path) {
     // A valid value trains 2 updates of 128 steps: a second or so.
-    let mut child = Command::new(env!("CARGO_BIN_EXE_train"))
-        .args(["--quiet", "--total-steps", "256", "--num-steps", "64"])
-        .args(["--eval-episodes", "2", "--threads", "1", "--envs", "2"])
-        .args(extra)
-        .args([format!("--{flag}"), v.to_string()])
-        .arg("--out")
-        .arg(out)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let t0 = Instant::now();
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        if t0.elapsed() > Duration::from_secs(30) {
-            child.kill().unwrap();
-            panic!("`train --{flag} {v}` was still running after 30 s");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    let mut err = String::new();
-    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
-    assert!(
-        !err.contains("panicked") && status.code() != Some(101),
-        "`train --{flag} {v}` panicked: {err}"
-    );
-    assert!(
-        status.success() || err.contains("error"),
-        "`train --{flag} {v}` failed without saying why: {err}"
-    );
+    let fixed = ["--quiet", "--total-steps", "256", "--num-steps", "64"];
+    let fixed = fixed
+        .into_iter()
+        .chain(["--eval-episodes", "2", "--threads", "1", "--envs", "2"]);
+    let args: Vec<String> = fixed
+        .map(String::from)
+        .chain(extra.iter().cloned())
+        .chain([format!("--{flag}"), v.to_string(), "--out".into()])
+        .chain([out.display().to_string()])
+        .collect();
+    bounded::run_bounded(env!("CARGO_BIN_EXE_train"), &args, Duration::from_secs(30));
 }
 
 #[test]

@@ -1,0 +1,42 @@
+//! A command-line run that must end by itself: shared by the packages'
+//! `tests/cli_fuzz.rs`, each of which includes this file as a module
+//! (`#[path]`), since the packages share no test crate.
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Run the binary `bin` with `args`; panics unless it ended within `limit`,
+/// without panicking, with success or an error that says so.
+pub fn run_bounded(bin: &str, args: &[String], limit: Duration) {
+    let name = std::path::Path::new(bin)
+        .file_stem()
+        .map_or_else(|| bin.into(), |s| s.to_string_lossy());
+    let shown = format!("`{name} {}`", args.join(" "));
+    let mut child = Command::new(bin)
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if t0.elapsed() > limit {
+            child.kill().unwrap();
+            panic!("{shown} was still running after {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut err = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert!(
+        !err.contains("panicked") && status.code() != Some(101),
+        "{shown} panicked: {err}"
+    );
+    assert!(
+        status.success() || err.contains("error"),
+        "{shown} failed without saying why: {err}"
+    );
+}
