@@ -64,6 +64,7 @@ fn main() -> anyhow::Result<()> {
         tables: args.tables.clone(),
         epochs: args.epochs,
         coef: args.imitate_coef,
+        coef_end: 0.0,
     });
     run.validate()?;
     let dir = RunDir::create(&args.out, &run)?;

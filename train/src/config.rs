@@ -119,10 +119,25 @@ pub struct Imitation {
     /// Epochs of cloning before the first update.
     pub epochs: usize,
     /// Weight of the tables' mean squared error (normalised actions) in
-    /// each minibatch's loss at the first update, falling linearly to 0 at
-    /// the last: DAPG's demonstration term (Rajeswaran et al. 2018). 0:
-    /// cloning only.
+    /// each minibatch's loss at the first update, moving linearly to
+    /// `coef_end` at the last: DAPG's demonstration term (Rajeswaran et al.
+    /// 2018). 0 and 0: cloning only.
     pub coef: f64,
+    /// The weight at the last update. 0 (DAPG's): PPO alone by the end.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub coef_end: f64,
+}
+
+impl Imitation {
+    /// The demonstrations' weight at `frac` of the run left (1 at the first
+    /// update, 0 after the last).
+    pub fn coef_at(&self, frac: f64) -> f64 {
+        self.coef_end + (self.coef - self.coef_end) * frac.clamp(0.0, 1.0)
+    }
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// Which observation elements ([`cat_env::OBS_NAMES`]) the actor reads.
@@ -398,6 +413,12 @@ impl PpoConfig {
                 (0.0..=1e6).contains(&im.coef),
                 "in [0, 1e6]",
             )?;
+            check(
+                "imitate-coef-end",
+                im.coef_end,
+                (0.0..=1e6).contains(&im.coef_end),
+                "in [0, 1e6]",
+            )?;
         }
         Ok(())
     }
@@ -594,6 +615,7 @@ impl RunConfig {
             tables: ROBUST_TABLES.into(),
             epochs: 200,
             coef: 5.0,
+            coef_end: 0.0,
         });
         // Exploring ±20 % of the servo range (−1: ±37 %): the first rollouts
         // fly near the clone.

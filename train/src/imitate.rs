@@ -418,6 +418,7 @@ mod tests {
             tables: dir.to_path_buf(),
             epochs: 20,
             coef,
+            coef_end: 0.0,
         });
         let mut t = Trainer::new(&run, threads).unwrap();
         let cfg = CloneConfig {
@@ -459,6 +460,29 @@ mod tests {
                 .collect()
         };
         assert_eq!(bits(&held), bits(&trained(50.0, 2).0));
+    }
+
+    #[test]
+    fn the_demonstrations_weight_moves_from_coef_to_coef_end() {
+        let im = crate::config::Imitation {
+            tables: "t".into(),
+            epochs: 0,
+            coef: 4.0,
+            coef_end: 1.0,
+        };
+        assert_eq!(
+            [im.coef_at(1.0), im.coef_at(0.5), im.coef_at(0.0)],
+            [4.0, 2.5, 1.0]
+        );
+        // A weight that ends above 0 is still in the last update's loss.
+        let dir = tables_dir(2);
+        let mut t = imitating(dir.path(), 0.0, 1);
+        t.cfg.ppo.imitate.as_mut().unwrap().coef_end = 3.0;
+        let mut last = 0.0;
+        while t.update < t.num_updates() {
+            last = t.iterate().unwrap().1.imitation_loss;
+        }
+        assert!(last > 0.0, "{last}");
     }
 
     #[test]

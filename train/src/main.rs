@@ -102,11 +102,15 @@ struct Cli {
     #[arg(long, conflicts_with = "no_imitate")]
     imitate_epochs: Option<usize>,
     /// Weight of the tables' squared error in PPO's loss at the first update,
-    /// falling linearly to 0 (0: cloning only). Default 5: at 6M steps it
-    /// flew at 2.65 J against 3.09 J with 1, at the same success; 20 gave the
-    /// same as 5 (docs/imitation.md).
+    /// moving linearly to --imitate-coef-end (0 and 0: cloning only).
+    /// Default 5: at 6M steps it flew at 2.65 J against 3.09 J with 1, at the
+    /// same success; 20 gave the same as 5 (docs/imitation.md).
     #[arg(long, conflicts_with = "no_imitate")]
     imitate_coef: Option<f64>,
+    /// The tables' weight at the last update (default 0, DAPG's: PPO alone
+    /// by the end; the `robust` recipe holds 5).
+    #[arg(long, conflicts_with = "no_imitate")]
+    imitate_coef_end: Option<f64>,
     #[command(flatten)]
     train: TrainConfig,
 }
@@ -210,6 +214,7 @@ fn parse_cli() -> Result<(Cli, RunConfig, Option<u64>)> {
         Some(im) => {
             im.epochs = cli.imitate_epochs.unwrap_or(im.epochs);
             im.coef = cli.imitate_coef.unwrap_or(im.coef);
+            im.coef_end = cli.imitate_coef_end.unwrap_or(im.coef_end);
             anyhow::ensure!(
                 im.tables.is_dir(),
                 "--imitate: {} is not a folder of tables{}",
@@ -226,6 +231,7 @@ fn parse_cli() -> Result<(Cli, RunConfig, Option<u64>)> {
             for (flag, given) in [
                 ("--imitate-epochs", cli.imitate_epochs.is_some()),
                 ("--imitate-coef", cli.imitate_coef.is_some()),
+                ("--imitate-coef-end", cli.imitate_coef_end.is_some()),
             ] {
                 anyhow::ensure!(
                     !given,

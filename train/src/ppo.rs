@@ -366,11 +366,11 @@ impl Trainer {
             learning_rate: lr,
             ..Default::default()
         };
-        // The demonstrations' term (off without `imitate`): its weight falls
-        // linearly to 0 over the run, as an annealed learning rate does.
+        // The demonstrations' term (off without `imitate`): its weight moves
+        // linearly from `coef` to `coef_end` over the run.
         let imitation = match (&self.demos, &ppo.imitate) {
-            (Some(d), Some(im)) if im.coef * frac > 0.0 => {
-                Some((Targets::of(&self.policy()?, d), im.coef * frac))
+            (Some(d), Some(im)) if im.coef_at(frac) > 0.0 => {
+                Some((Targets::of(&self.policy()?, d), im.coef_at(frac)))
             }
             _ => None,
         };

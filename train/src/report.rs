@@ -188,12 +188,17 @@ pub fn write_report(
         learned.meta.preset, learned.meta.global_step, learned.meta.update, train_wall_s
     );
     if let Some(im) = learned.meta.hyperparameters.get("imitate") {
+        let im: crate::config::Imitation = serde_json::from_value(im.clone())?;
+        let weight = if im.coef_end == im.coef {
+            format!("held at a weight of {}", im.coef)
+        } else {
+            format!("with a weight of {} moving to {}", im.coef, im.coef_end)
+        };
         let _ = writeln!(
             s,
-            "Its actor was cloned from the open-loop tables in `{}` for {} epochs first, and their squared error stayed in PPO's loss with a weight of {} falling to 0 (`train --imitate`).\n",
-            im["tables"].as_str().unwrap_or("?"),
-            im["epochs"],
-            im["coef"]
+            "Its actor was cloned from the open-loop tables in `{}` for {} epochs first, and their squared error stayed in PPO's loss, {weight} (`train --imitate`).\n",
+            im.tables.display(),
+            im.epochs,
         );
     }
     let _ = writeln!(s, "## The model's exact 2 m drop, to touch-down\n");

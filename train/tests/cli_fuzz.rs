@@ -94,7 +94,10 @@ fn imitation_flags_never_panic_or_hang() {
         "--imitate".into(),
         tables.display().to_string(),
     ];
-    for (k, flag) in ["imitate-epochs", "imitate-coef"].iter().enumerate() {
+    for (k, flag) in ["imitate-epochs", "imitate-coef", "imitate-coef-end"]
+        .iter()
+        .enumerate()
+    {
         for (m, v) in VALUES.iter().enumerate() {
             let out = dir.path().join(format!("run-{k}-{m}"));
             ends_with_a_result_or_an_error(&extra, flag, v, &out);

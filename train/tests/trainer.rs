@@ -362,9 +362,11 @@ fn the_robust_preset_brings_its_recipe_and_the_command_line_still_wins() {
         "3",
         "--imitate-coef",
         "0.5",
+        "--imitate-coef-end",
+        "0.25",
     ];
     let own = run_with("robust", "r2", &own).hyperparameters;
-    let want = serde_json::json!({"tables": tables, "epochs": 3, "coef": 0.5});
+    let want = serde_json::json!({"tables": tables, "epochs": 3, "coef": 0.5, "coef_end": 0.25});
     assert_eq!(own["imitate"], want);
     // On `paper`, --imitate brings the robust recipe's epochs and weight.
     assert_eq!(
@@ -524,6 +526,8 @@ fn the_robust_recipe_without_its_tables_says_where_they_should_be_and_leaves_not
     assert!(err.contains("nowhere is not a folder of tables"), "{err}");
     let err = attempt(&["--imitate-coef", "2"]);
     assert!(err.contains("--imitate-coef needs tables"), "{err}");
+    let err = attempt(&["--imitate-coef-end", "2"]);
+    assert!(err.contains("--imitate-coef-end needs tables"), "{err}");
     let err = attempt(&[
         "--preset",
         "robust",
