@@ -2,8 +2,9 @@
 //! usual 1000 unseen releases (`policies eval --preset robust --episodes 1000
 //! --seed 12345 --json`), beside the per-release oracle's tables. It reads
 //! the committed evaluations in `results/train_robust/` (the recipe,
-//! imitating the oracle's tables: `seeds/`, and `ablation/`, the clone alone,
-//! the shorter runs and the run on 701 tables) and `results/train_robust_ppo/` (PPO alone, the
+//! imitating the oracle's tables: `seeds/`, and `ablation/`, the recipe
+//! before, the clone alone, the shorter runs, the energy weights and the
+//! run on 701 tables) and `results/train_robust_ppo/` (PPO alone, the
 //! recipe until 2026-12-22: `seeds/`, and `ablation/`, the recipes before
 //! and one change each), the
 //! oracles of `results/robust_oracle.csv` and `results/robust_oracle_tables/`,
@@ -108,12 +109,22 @@ fn main() -> Result<()> {
     let root = Path::new("results/train_robust");
     let mut runs = vec![
         series(
-            "the recipe: imitating the oracle's tables, 12M steps, seeds 1-5",
+            "the recipe: imitating the oracle's tables, 16M steps, energy to 4/J, seeds 1-5",
             points(&root.join("seeds"), |_| true)?,
         ),
         series(
-            "imitation: the clone alone, 6M-step runs, 701 tables (docs/imitation.md)",
-            points(&root.join("ablation"), |_| true)?,
+            "the first imitation recipe: 12M steps, energy 1/J, the term falling, seeds 1-5",
+            points(&root.join("ablation"), |n| n.starts_with("recipe12m"))?,
+        ),
+        series(
+            "imitation: the energy weight rising to 2.5-5/J, the term held or not, seed 1",
+            points(&root.join("ablation"), |n| n.starts_with("energy_end"))?,
+        ),
+        series(
+            "imitation: the clone alone, 6M-step runs, 701 tables, std 0.14 (docs/imitation.md)",
+            points(&root.join("ablation"), |n| {
+                !n.starts_with("energy_end") && !n.starts_with("recipe12m")
+            })?,
         ),
         series(
             "PPO alone: canonical side, 24M steps, seeds 1-5",

@@ -585,10 +585,10 @@ impl RunConfig {
         let base = RunConfig::paper();
         let mut train = base.train.clone();
         let (ppo, cur) = (&mut train.ppo, &mut train.curriculum);
-        // 12M steps imitating the oracle's tables (below): 98.1 to 98.8 % on
-        // each of seeds 1 to 5 at 2.43 to 2.75 J, in 9 min; PPO alone needed
-        // 24M for 97.2 to 98.6 % at 3.39 to 6.52 J (docs/imitation.md).
-        ppo.total_steps = 12_000_000;
+        // 16M steps imitating the oracle's tables (below). At 12M with the
+        // energy weight rising to 4/J seed 1 lost 0.6 points, 97.0 % against
+        // 97.6 % (docs/imitation.md, Where PPO leaves the tables).
+        ppo.total_steps = 16_000_000;
         ppo.canonical_side = true;
         // At 12M steps, 5 epochs took the wall time of 6M with 10, and
         // reached 74.2 % success against 46.6 %.
@@ -606,16 +606,20 @@ impl RunConfig {
         // Starting at 0.25/J let the policy find the costlier motions that
         // cancel a spin before energy is squeezed out
         // (PPO alone; seed 1: 85.1 % against 60.0 %). Imitating, the clone
-        // already has a motion: the weight holds at 1/J from the start.
+        // already has a motion: the weight starts at 1/J and rises to 4/J
+        // once PPO has mended the clone (seed 1: 1.91 J against 2.57 J
+        // at 1/J throughout, 97.6 % against 98.3 %).
         cur.energy_weight_start = 1.0;
-        cur.energy_weight_end = 1.0;
+        cur.energy_weight_end = 4.0;
         // The per-release oracle's 313 tables, cloned before PPO and kept in
-        // its loss: half PPO alone's energy at the same success (5 seeds).
+        // its loss at a weight of 5 to the end, so the energy's squeeze keeps
+        // the oracle's motions (at 2.5/J, seed 1: 2.15 J held against 2.30 J
+        // falling to 0).
         ppo.imitate = Some(Imitation {
             tables: ROBUST_TABLES.into(),
             epochs: 200,
             coef: 5.0,
-            coef_end: 0.0,
+            coef_end: 5.0,
         });
         // Exploring ±20 % of the servo range (−1: ±37 %): the first rollouts
         // fly near the clone.

@@ -335,9 +335,9 @@ fn the_robust_preset_brings_its_recipe_and_the_command_line_still_wins() {
     assert_eq!(robust.hidden, [128, 128]);
     assert_eq!(h["learning_rate"], 1e-3);
     assert_eq!(h["energy_weight_start"], 1.0);
-    assert_eq!(h["energy_weight_end"], 1.0);
+    assert_eq!(h["energy_weight_end"], 4.0);
     assert_eq!(h["init_log_std"], -1.6);
-    let recipe = serde_json::json!({"tables": tables, "epochs": 200, "coef": 5.0});
+    let recipe = serde_json::json!({"tables": tables, "epochs": 200, "coef": 5.0, "coef_end": 5.0});
     assert_eq!(h["imitate"], recipe);
     assert_eq!(h["bound_coef"], 0.01);
     assert_eq!(h["update_epochs"], 5);
