@@ -47,6 +47,14 @@ pub struct KeptTable {
     pub path: std::path::PathBuf,
 }
 
+/// What [`load_tables`] reads of a release's JSON; the oracle writes more
+/// (its figures), which are left alone.
+#[derive(serde::Deserialize)]
+struct KeptRelease {
+    seed: u64,
+    drop_height_m: Option<f64>,
+}
+
 /// Every table in `dir` that has its JSON (a release the oracle finished), in
 /// release order.
 pub fn load_tables(dir: &Path) -> Result<Vec<KeptTable>> {
@@ -65,17 +73,14 @@ pub fn load_tables(dir: &Path) -> Result<Vec<KeptTable>> {
         let release: u64 = index
             .parse()
             .with_context(|| format!("{}: not a release number", path.display()))?;
-        let row: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path)?)
+        let row: KeptRelease = serde_json::from_str(&std::fs::read_to_string(&path)?)
             .with_context(|| format!("reading {}", path.display()))?;
-        let seed = row["seed"]
-            .as_u64()
-            .with_context(|| format!("{}: no `seed`", path.display()))?;
         let table = ServoTable::load(&path.with_extension("csv"))?;
         kept.push(KeptTable {
             release,
-            seed,
+            seed: row.seed,
             table,
-            drop_height_m: row["drop_height_m"].as_f64(),
+            drop_height_m: row.drop_height_m,
             path,
         });
     }
@@ -524,6 +529,17 @@ mod tests {
         let e = format!("{:#}", load_tables(dir.path()).err().unwrap());
         assert!(
             e.contains("release-00004.json") && e.contains("seed"),
+            "{e}"
+        );
+        // A drop height that is not a number is refused, not read as absent.
+        std::fs::write(
+            dir.path().join("release-00004.json"),
+            "{\"seed\": 4, \"drop_height_m\": \"high\"}",
+        )
+        .unwrap();
+        let e = format!("{:#}", load_tables(dir.path()).err().unwrap());
+        assert!(
+            e.contains("release-00004.json") && e.contains("invalid type"),
             "{e}"
         );
         let empty = tempfile::tempdir().unwrap();
