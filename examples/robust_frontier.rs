@@ -37,7 +37,42 @@ fn points(dir: &Path, keep: impl Fn(&str) -> bool) -> Result<Vec<(f64, f64)>> {
     names.iter().map(|n| point(&dir.join(n))).collect()
 }
 
-/// The runs of `ablation/` drawn as one series each: (file-name prefix, label).
+/// One series of markers for each (file-name prefix, label) of `groups`
+/// among the evaluations in `dir`, then one of every other run there,
+/// labelled `rest`.
+fn grouped(
+    dir: &Path,
+    groups: &[(&str, &'static str)],
+    rest: &'static str,
+) -> Result<Vec<Series<'static>>> {
+    let series = |label, points| Series {
+        label,
+        points,
+        markers_only: true,
+    };
+    let mut out = Vec::new();
+    for (prefix, label) in groups {
+        out.push(series(label, points(dir, |n| n.starts_with(prefix))?));
+    }
+    let others = points(dir, |n| !groups.iter().any(|(p, _)| n.starts_with(p)))?;
+    out.push(series(rest, others));
+    Ok(out)
+}
+
+/// The runs of the imitation recipe's `ablation/` drawn as one series each.
+const IMITATION_GROUPS: [(&str, &str); 2] = [
+    (
+        "recipe12m",
+        "the first imitation recipe: 12M steps, energy 1/J, the term falling, seeds 1-5",
+    ),
+    (
+        "energy_end",
+        "imitation: the energy weight rising to 2.5-5/J, the term held or not, seed 1",
+    ),
+];
+
+/// The runs of PPO alone's `ablation/` drawn as one series each: (file-name
+/// prefix, label).
 const GROUPS: [(&str, &str); 9] = [
     (
         "precise_weight5_seed",
@@ -65,9 +100,6 @@ const GROUPS: [(&str, &str); 9] = [
 fn main() -> Result<()> {
     let ppo = Path::new("results/train_robust_ppo");
     let ppo_recipe = points(&ppo.join("seeds"), |_| true)?;
-    let abl = ppo.join("ablation");
-    // Every other run: one seed of one change each.
-    let others = points(&abl, |n| !GROUPS.iter().any(|(p, _)| n.starts_with(p)))?;
     let oracle = {
         let text = std::fs::read_to_string("results/robust_oracle.csv")?;
         let rows: Vec<Vec<String>> = text
@@ -107,34 +139,25 @@ fn main() -> Result<()> {
         vec![(e / wins as f64, 100.0 * wins as f64 / n as f64)]
     };
     let root = Path::new("results/train_robust");
-    let mut runs = vec![
-        series(
-            "the recipe: imitating the oracle's tables, 16M steps, energy to 4/J, seeds 1-5",
-            points(&root.join("seeds"), |_| true)?,
-        ),
-        series(
-            "the first imitation recipe: 12M steps, energy 1/J, the term falling, seeds 1-5",
-            points(&root.join("ablation"), |n| n.starts_with("recipe12m"))?,
-        ),
-        series(
-            "imitation: the energy weight rising to 2.5-5/J, the term held or not, seed 1",
-            points(&root.join("ablation"), |n| n.starts_with("energy_end"))?,
-        ),
-        series(
-            "imitation: the clone alone, 6M-step runs, 701 tables, std 0.14 (docs/imitation.md)",
-            points(&root.join("ablation"), |n| {
-                !n.starts_with("energy_end") && !n.starts_with("recipe12m")
-            })?,
-        ),
-        series(
-            "PPO alone: canonical side, 24M steps, seeds 1-5",
-            ppo_recipe,
-        ),
-    ];
-    for (prefix, label) in GROUPS {
-        runs.push(series(label, points(&abl, |n| n.starts_with(prefix))?));
-    }
-    runs.push(series("other single runs (ablation/README.md)", others));
+    let mut runs = vec![series(
+        "the recipe: imitating the oracle's tables, 16M steps, energy to 4/J, seeds 1-5",
+        points(&root.join("seeds"), |_| true)?,
+    )];
+    runs.extend(grouped(
+        &root.join("ablation"),
+        &IMITATION_GROUPS,
+        "imitation: the clone alone, 6M-step runs, 701 tables, std 0.14 (docs/imitation.md)",
+    )?);
+    runs.push(series(
+        "PPO alone: canonical side, 24M steps, seeds 1-5",
+        ppo_recipe,
+    ));
+    // Every other run of PPO alone: one seed of one change each.
+    runs.extend(grouped(
+        &ppo.join("ablation"),
+        &GROUPS,
+        "other single runs (ablation/README.md)",
+    )?);
     runs.push(series(
         "oracle: a table per release, exact state (mean E of its successes)",
         oracle,

@@ -368,10 +368,9 @@ impl Trainer {
         };
         // The demonstrations' term (off without `imitate`): its weight moves
         // linearly from `coef` to `coef_end` over the run.
-        let imitation = match (&self.demos, &ppo.imitate) {
-            (Some(d), Some(im)) if im.coef_at(frac) > 0.0 => {
-                Some((Targets::of(&self.policy()?, d), im.coef_at(frac)))
-            }
+        let weight = ppo.imitate.as_ref().map_or(0.0, |im| im.coef_at(frac));
+        let imitation = match &self.demos {
+            Some(d) if weight > 0.0 => Some((Targets::of(&self.policy()?, d), weight)),
             _ => None,
         };
         let mut n_mb = 0.0f64;

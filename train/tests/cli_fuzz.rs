@@ -60,16 +60,14 @@ const FLAGS: [&str; 35] = [
 /// failure says why.
 fn ends_with_a_result_or_an_error(extra: &[String], flag: &str, v: &str, out: &std::path::Path) {
     // A valid value trains 2 updates of 128 steps: a second or so.
-    let fixed = ["--quiet", "--total-steps", "256", "--num-steps", "64"];
-    let fixed = fixed
-        .into_iter()
-        .chain(["--eval-episodes", "2", "--threads", "1", "--envs", "2"]);
-    let args: Vec<String> = fixed
-        .map(String::from)
-        .chain(extra.iter().cloned())
-        .chain([format!("--{flag}"), v.to_string(), "--out".into()])
-        .chain([out.display().to_string()])
-        .collect();
+    let mut args: Vec<String> =
+        "--quiet --total-steps 256 --num-steps 64 --eval-episodes 2 --threads 1 --envs 2"
+            .split(' ')
+            .map(String::from)
+            .collect();
+    args.extend_from_slice(extra);
+    args.extend([format!("--{flag}"), v.into(), "--out".into()]);
+    args.push(out.display().to_string());
     bounded::run_bounded(env!("CARGO_BIN_EXE_train"), &args, Duration::from_secs(30));
 }
 
