@@ -10,6 +10,7 @@
 //! `train` binary's allocator.
 
 use cat_train::config::RunConfig;
+use cat_train::demonstrations::Demonstrations;
 use cat_train::ppo::Trainer;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 
@@ -30,7 +31,7 @@ fn ppo(c: &mut Criterion) {
     ];
     for (name, run, samples) in runs {
         let steps = (run.envs * run.train.ppo.num_steps) as u64;
-        let mut t = Trainer::new(&run, 2).unwrap();
+        let mut t = Trainer::new(&run, 2, Demonstrations::of_run(&run).unwrap()).unwrap();
         let now = t.env_config_now();
         let rollout = t.collect(&now).unwrap();
         let mut group = c.benchmark_group(name);

@@ -34,7 +34,7 @@ fn policy_of(canonical: bool) -> (LearnedPolicy, Trainer) {
         },
         ..RunConfig::paper()
     };
-    let mut t = Trainer::new(&run, 1).unwrap();
+    let mut t = Trainer::new(&run, 1, None).unwrap();
     for _ in 0..4 {
         t.iterate().unwrap();
     }

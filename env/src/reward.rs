@@ -16,7 +16,7 @@
 //! flight, so a 600k-step run would spend some 18 min of its 60 s landing.
 //! The touch-down state carries the outcome instead: a servo still turning at
 //! touch-down is forced back by the impact, and the robot tumbles
-//! (`examples/touchdown_envelope.rs`, `docs/landing.md`). Upright and still is
+//! (`studies/touchdown_envelope`, `docs/landing.md`). Upright and still is
 //! what the held servos can stand on; the landing study says where that is
 //! enough and where it is not.
 
@@ -55,7 +55,7 @@ pub struct RewardConfig {
     pub ready: f64,
     /// Servos stopped at touch-down. 10: as much as the landing-ready shape,
     /// since a servo still turning is forced back by the impact and the
-    /// robot tumbles (`docs/landing.md`). 0 turns it off, as before it.
+    /// robot tumbles (`docs/landing.md`). 0 turns it off.
     #[serde(default)]
     pub still: f64,
     /// Summed servo rate at which the still term is half, rad/s (joint side).

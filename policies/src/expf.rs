@@ -93,7 +93,7 @@ fn exp_fast_with(x: f32, fma: impl Fn(f64, f64, f64, usize) -> f64) -> f32 {
 
 /// The fast path (|x| < 88) with its multiply-add `k` (0..5, in order)
 /// rounded twice, as a multiply then an add: how the tests and
-/// `examples/expf_exhaustive.rs` show that each fusion is glibc's.
+/// `studies/expf_exhaustive` show that each fusion is glibc's.
 pub fn exp_split(x: f32, k: usize) -> f32 {
     exp_fast_with(x, |a, b, c, i| match i == k {
         true => a * b + c,
@@ -197,7 +197,7 @@ mod tests {
 
     /// The only floats whose exp changes when multiply-add 1 is split, of all
     /// 2^32; splitting any other changes none
-    /// (`cargo run --release --example expf_exhaustive`).
+    /// (`cargo run --release -p studies --bin expf_exhaustive`).
     const FMA_1_SHOWS: [u32; 2] = [0x4202422f, 0xc27c65d9];
 
     #[test]

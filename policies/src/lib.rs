@@ -11,6 +11,7 @@
 //! * [`sweep`]: the paper's Section III studies on the exact model.
 //! * [`search`]: sep-CMA-ES, the search cost, and `tune-paper`.
 //! * [`optimize`]: `optimize`, the cheapest successful open-loop table (restarts, then polish).
+//! * [`oracle`]: the per-release oracle's tables, the robust recipe's demonstrations.
 //! * [`export`]: the firmware export to C (tables, actors, int8).
 //! * [`report`]: one release's figures as JSON and a table.
 //! * [`plot`]: PNG plots.
@@ -27,6 +28,7 @@ pub mod export;
 pub mod learned;
 pub mod mlp;
 pub mod optimize;
+pub mod oracle;
 pub mod paper;
 pub mod plot;
 pub mod report;
@@ -35,5 +37,20 @@ pub mod sweep;
 pub mod theory;
 
 pub use evaluate::{run_episode, Policy, RunOptions};
+
+/// The commit this crate was built from (`git rev-parse HEAD` at build
+/// time; "unknown" outside a checkout).
+pub const COMMIT: &str = env!("CATROBOT_COMMIT");
+
+/// Where a written result comes from: the command line that made it, the
+/// package version and the commit, for the `provenance` field of every
+/// `--json` output.
+pub fn provenance() -> serde_json::Value {
+    serde_json::json!({
+        "command": std::env::args().collect::<Vec<_>>(),
+        "version": env!("CARGO_PKG_VERSION"),
+        "commit": COMMIT,
+    })
+}
 pub use learned::LearnedPolicy;
 pub use paper::PaperSchedule;

@@ -1,6 +1,7 @@
-//! Every numeric flag of `policies`, given NaN, infinities, zero, negative and
-//! huge values: each run ends by itself within seconds, with a result or a
-//! clear error, never a panic.
+//! Every flag that takes a value of `policies`' commands (read from each
+//! one's `--help`), given NaN, infinities, zero, negative and huge values:
+//! each run ends by itself within seconds, with a result or a clear error,
+//! never a panic.
 
 #[path = "../../tests/support/bounded.rs"]
 mod bounded;
@@ -17,9 +18,12 @@ const VALUES: [&str; 7] = [
     "99999999999999999999",
 ];
 
-/// Run `policies args`; panics unless it ended within `limit` without panicking.
-fn run_bounded(args: &[String], limit: Duration) {
-    bounded::run_bounded(env!("CARGO_BIN_EXE_policies"), args, limit);
+const BIN: &str = env!("CARGO_BIN_EXE_policies");
+
+/// The flags of `policies sub` that take a value and start with `prefix`.
+fn flags(sub: &str, prefix: &str) -> Vec<String> {
+    let all = bounded::value_flags(BIN, &[sub]);
+    all.into_iter().filter(|f| f.starts_with(prefix)).collect()
 }
 
 #[test]
@@ -35,21 +39,11 @@ fn numeric_flags_never_panic_or_hang() {
     let out = dir.path().join("out").to_string_lossy().into_owned();
     let gif = dir.path().join("out.gif").to_string_lossy().into_owned();
     // (subcommand and the arguments that keep a valid run short, its numeric flags)
-    let commands: Vec<(Vec<&str>, Vec<&str>)> = vec![
-        (
-            vec!["eval"],
-            vec![
-                "beta",
-                "leg-rate",
-                "free-fall",
-                "episodes",
-                "seed",
-                "max-step",
-            ],
-        ),
+    let commands: Vec<(Vec<&str>, Vec<String>)> = vec![
+        (vec!["eval"], flags("eval", "")),
         (
             vec!["eval", "--landing", "rapier", "--landing-time", "0.05"],
-            vec!["landing-time", "landing-substeps", "landing-friction"],
+            flags("eval", "landing-"),
         ),
         (
             vec![
@@ -61,23 +55,23 @@ fn numeric_flags_never_panic_or_hang() {
                 "--out",
                 &out,
             ],
-            vec!["restarts", "evals", "tilt", "height", "seed", "max-step"],
+            flags("tune-paper", ""),
         ),
         (
             vec![
                 "optimize", "--evals", "20", "--start", &table, "--out", &out,
             ],
-            vec!["evals", "period", "tilt", "height", "seed", "roll", "pitch"],
+            flags("optimize", ""),
         ),
         (
             vec![
                 "optimize", "--evals", "20", "--start", &table, "--land", "--out", &out,
             ],
-            vec!["land-stall-torque"],
+            flags("optimize", "land-"),
         ),
         (
             vec!["optimize", "--evals", "300", "--out", &out],
-            vec!["evals", "tilt"],
+            vec!["evals".into(), "tilt".into()],
         ),
         (
             vec![
@@ -90,13 +84,19 @@ fn numeric_flags_never_panic_or_hang() {
                 "--out",
                 &gif,
             ],
+            flags("animate", ""),
+        ),
+        (
             vec![
-                "fps",
-                "seed",
-                "landing-time",
-                "landing-stall-torque",
-                "max-step",
+                "oracle",
+                "--releases",
+                "1",
+                "--evals",
+                "10",
+                "--start",
+                &table,
             ],
+            flags("oracle", ""),
         ),
     ];
     let mut cases = 0;
@@ -105,7 +105,7 @@ fn numeric_flags_never_panic_or_hang() {
             for v in VALUES {
                 let mut args: Vec<String> = base.iter().map(|s| s.to_string()).collect();
                 args.extend([format!("--{flag}"), v.to_string()]);
-                run_bounded(&args, Duration::from_secs(20));
+                bounded::run_bounded(BIN, &args, dir.path(), Duration::from_secs(20));
                 cases += 1;
             }
         }

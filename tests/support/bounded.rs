@@ -5,15 +5,17 @@
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// Run the binary `bin` with `args`; panics unless it ended within `limit`,
-/// without panicking, with success or an error that says so.
-pub fn run_bounded(bin: &str, args: &[String], limit: Duration) {
+/// Run the binary `bin` with `args` in the folder `cwd`; panics unless it
+/// ended within `limit`, without panicking, with success or an error that
+/// says so.
+pub fn run_bounded(bin: &str, args: &[String], cwd: &std::path::Path, limit: Duration) {
     let name = std::path::Path::new(bin)
         .file_stem()
         .map_or_else(|| bin.into(), |s| s.to_string_lossy());
     let shown = format!("`{name} {}`", args.join(" "));
     let mut child = Command::new(bin)
         .args(args)
+        .current_dir(cwd)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -39,4 +41,34 @@ pub fn run_bounded(bin: &str, args: &[String], limit: Duration) {
         status.success() || err.contains("error"),
         "{shown} failed without saying why: {err}"
     );
+}
+
+/// The long flags that take a value in `bin sub --help`, as clap prints
+/// them (`--name <VALUE>`): the command's own definition, so a flag added
+/// to it is fuzzed without anyone listing it.
+pub fn value_flags(bin: &str, sub: &[&str]) -> Vec<String> {
+    let out = Command::new(bin).args(sub).arg("--help").output().unwrap();
+    assert!(
+        out.status.success(),
+        "`{bin} {} --help` failed",
+        sub.join(" ")
+    );
+    let help = String::from_utf8(out.stdout).unwrap();
+    let mut flags = Vec::new();
+    for line in help.lines().map(str::trim_start) {
+        if !line.starts_with('-') {
+            continue;
+        }
+        let Some(at) = line.find("--") else { continue };
+        let rest = &line[at + 2..];
+        let name: String = rest
+            .chars()
+            .take_while(|c| c.is_ascii_alphanumeric() || *c == '-')
+            .collect();
+        if rest[name.len()..].starts_with(" <") && name != "help" {
+            flags.push(name);
+        }
+    }
+    assert!(!flags.is_empty(), "no value flags in `{bin} --help`");
+    flags
 }

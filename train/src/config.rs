@@ -2,9 +2,38 @@
 //! curriculum ([`Curriculum`]), and the presets' recipes as typed
 //! constructors ([`RunConfig::paper`], [`RunConfig::robust`]). Every field
 //! has its default and a one-line reason; `train --help` lists them.
+//!
+//! Everything that moves over a run (the learning rate, the energy weight,
+//! the demonstrations' weight) moves as a [`Schedule`]: linearly in the
+//! fraction of the run's updates done.
 
-use cat_env::{EnvConfig, Preset, Randomization, RewardConfig, RobotModel};
+use cat_env::{EnvConfig, Preset, RewardConfig, RobotModel};
 use serde::{Deserialize, Serialize};
+
+/// A value that moves linearly over a run: `start` at the first update,
+/// `end` after the last.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Schedule {
+    pub start: f64,
+    pub end: f64,
+}
+
+impl Schedule {
+    /// A value that holds.
+    pub const fn constant(value: f64) -> Self {
+        Schedule {
+            start: value,
+            end: value,
+        }
+    }
+
+    /// The value at update `update` (0-based) of `updates`:
+    /// `start + (end − start) · update / updates`.
+    pub fn at(&self, update: u64, updates: u64) -> f64 {
+        let frac = (update as f64 / updates.max(1) as f64).min(1.0);
+        self.start + frac * (self.end - self.start)
+    }
+}
 
 /// PPO's hyperparameters, their defaults, and why.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq, clap::Args)]
@@ -15,12 +44,12 @@ pub struct PpoConfig {
     /// Control steps per environment per rollout. 256: about 8 whole episodes (~31 steps) per env.
     #[arg(long, default_value_t = 256)]
     pub num_steps: usize,
-    /// Adam learning rate (annealed). 2e-3: with CleanRL's 3e-4 the policy kept
-    /// the fast twist it found first, at 3.4 to 4.8 J; this one spreads the
-    /// motion over the whole fall, at about 0.5 J (docs/training.md).
+    /// Adam learning rate at the first update. 2e-3: CleanRL's 3e-4 keeps the
+    /// first fast twist PPO finds; this one lets the motion slow down and
+    /// spread over the whole fall (studies/default_recipe).
     #[arg(long, default_value_t = 2e-3)]
     pub learning_rate: f64,
-    /// Anneal the learning rate linearly to 0. Stabilises the last updates.
+    /// Anneal the learning rate linearly to 0 over the run. Stabilises the last updates.
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     pub anneal_lr: bool,
     /// Discount. 0.995: episodes are ~31 steps and the reward comes at touch-down.
@@ -89,7 +118,7 @@ pub struct PpoConfig {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub critic_hidden: Option<usize>,
     /// Initial log-std of the Gaussian. −1: explores ±37 % of the servo range at
-    /// first; at −0.5 (±60 %) the legs flail, and some runs kept a costly leg swing.
+    /// first; at −0.5 (±60 %) the legs flail into a costly swing that some runs keep.
     #[arg(long, default_value_t = -1.0, allow_negative_numbers = true)]
     pub init_log_std: f64,
     /// Clip of normalised observations and scaled rewards. 10: CleanRL's wrappers'.
@@ -107,14 +136,39 @@ pub struct PpoConfig {
 }
 
 /// The tables the `robust` recipe imitates, relative to the repository's
-/// root: the per-release oracle's (`examples/robust_oracle.rs`).
+/// root: the per-release oracle's (`policies oracle`).
 pub const ROBUST_TABLES: &str = "results/robust_oracle_tables";
+
+/// Where the `robust` recipe's tables are: [`ROBUST_TABLES`] under the
+/// working folder when it is there, else under the checkout this binary
+/// was built from. The error names both places and how to make the tables.
+pub fn robust_tables() -> Result<std::path::PathBuf, String> {
+    let built = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    find_tables(&[ROBUST_TABLES.into(), built.join(ROBUST_TABLES)])
+}
+
+/// The first of `places` that is a folder, or an error that names them all
+/// and how to make the tables.
+pub fn find_tables(places: &[std::path::PathBuf]) -> Result<std::path::PathBuf, String> {
+    match places.iter().find(|p| p.is_dir()) {
+        Some(dir) => Ok(dir.clone()),
+        None => Err(format!(
+            "the `robust` recipe imitates the oracle's tables, which are in none of {}: \
+             give --imitate DIR (made by `policies oracle --tables DIR`), or --no-imitate for PPO alone",
+            places
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )),
+    }
+}
 
 /// Imitation of open-loop tables ([`crate::imitate`]).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Imitation {
     /// The folder of tables, `release-IIIII.csv` beside `release-IIIII.json`
-    /// (`examples/robust_oracle.rs --tables`).
+    /// (`policies oracle --tables`).
     pub tables: std::path::PathBuf,
     /// Epochs of cloning before the first update.
     pub epochs: usize,
@@ -129,10 +183,12 @@ pub struct Imitation {
 }
 
 impl Imitation {
-    /// The demonstrations' weight at `frac` of the run left (1 at the first
-    /// update, 0 after the last).
-    pub fn coef_at(&self, frac: f64) -> f64 {
-        self.coef_end + (self.coef - self.coef_end) * frac.clamp(0.0, 1.0)
+    /// The demonstrations' weight over the run.
+    pub fn weight(&self) -> Schedule {
+        Schedule {
+            start: self.coef,
+            end: self.coef_end,
+        }
     }
 }
 
@@ -174,36 +230,17 @@ impl ActorInputs {
     }
 }
 
-/// How the reward weights and the release spread change over training:
-/// each weight moves linearly from its start to its end value.
+/// How the reward's energy weight moves over training (the reward's other
+/// weights hold).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq, clap::Args)]
 pub struct Curriculum {
-    /// Energy weight (reward per J) at the start of training. 1: light enough that
+    /// Energy weight (reward per J) at the first update. 1: light enough that
     /// an upright, landing-ready landing is found before work is squeezed out.
     #[arg(long, default_value_t = 1.0)]
     pub energy_weight_start: f64,
-    /// Energy weight at the end, reached linearly. 2.5: see the reward's `energy_per_j`.
+    /// Energy weight after the last update, reached linearly. 2.5: see the reward's `energy_per_j`.
     #[arg(long, default_value_t = 2.5)]
     pub energy_weight_end: f64,
-    /// Landing-ready weight at the start of training. 10: the reward's `ready`.
-    #[arg(long, default_value_t = 10.0)]
-    #[serde(default = "reward_ready")]
-    pub ready_weight_start: f64,
-    /// Landing-ready weight at the end, reached linearly. 10: the reward's `ready`.
-    #[arg(long, default_value_t = 10.0)]
-    #[serde(default = "reward_ready")]
-    pub ready_weight_end: f64,
-    /// Fraction of training over which the landing-ready weight ramps from start
-    /// to end (then holds).
-    #[arg(long, default_value_t = 1.0)]
-    #[serde(default = "one")]
-    pub ready_ramp: f64,
-    /// Fraction of training over which the release spread widens linearly from
-    /// The model's exact drop to the preset's (then holds). 0: the preset's
-    /// spread from the first update.
-    #[arg(long, default_value_t = 0.0)]
-    #[serde(default)]
-    pub spread_ramp: f64,
 }
 
 /// Everything a checkpoint records as its hyperparameters: PPO's and the
@@ -218,17 +255,8 @@ pub struct TrainConfig {
     pub curriculum: Curriculum,
 }
 
-fn one() -> f64 {
-    1.0
-}
-
 fn one_shard() -> usize {
     1
-}
-
-/// Checkpoints written before the readiness curriculum had the reward's weight.
-fn reward_ready() -> f64 {
-    RewardConfig::default().ready
 }
 
 impl Default for TrainConfig {
@@ -423,6 +451,18 @@ impl PpoConfig {
         Ok(())
     }
 
+    /// The learning rate over the run: annealed to 0, or held.
+    pub fn learning_rate(&self) -> Schedule {
+        Schedule {
+            start: self.learning_rate,
+            end: if self.anneal_lr {
+                0.0
+            } else {
+                self.learning_rate
+            },
+        }
+    }
+
     /// Width of the critic's hidden layers: `critic_hidden`, else `hidden`.
     pub fn critic_width(&self) -> usize {
         self.critic_hidden.unwrap_or(self.hidden)
@@ -434,70 +474,31 @@ impl PpoConfig {
     }
 }
 
-/// The curricula: each weight at update `update` of `updates`.
 impl Curriculum {
     /// Refuse values no run can mean, naming the flag.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let weights = [
+        for (flag, v) in [
             ("energy-weight-start", self.energy_weight_start),
             ("energy-weight-end", self.energy_weight_end),
-            ("ready-weight-start", self.ready_weight_start),
-            ("ready-weight-end", self.ready_weight_end),
-        ];
-        for (flag, v) in weights {
-            check(flag, v, (0.0..=1e6).contains(&v), "in [0, 1e6]")?;
-        }
-        for (flag, v) in [
-            ("ready-ramp", self.ready_ramp),
-            ("spread-ramp", self.spread_ramp),
         ] {
-            check(
-                flag,
-                v,
-                (0.0..=1.0).contains(&v),
-                "in [0, 1] (a fraction of the run)",
-            )?;
+            check(flag, v, (0.0..=1e6).contains(&v), "in [0, 1e6]")?;
         }
         Ok(())
     }
 
-    /// A weight going linearly from `start` to `end` over the first `over`
-    /// fraction of the updates, then holding.
-    fn ramp(start: f64, end: f64, over: f64, update: u64, updates: u64) -> f64 {
-        let ramp = updates.max(1) as f64 * over.max(1e-9);
-        let frac = (update as f64 / ramp).min(1.0);
-        start + frac * (end - start)
-    }
-
-    /// The energy weight, reward per J.
-    pub fn energy_weight_at(&self, update: u64, updates: u64) -> f64 {
-        let (start, end) = (self.energy_weight_start, self.energy_weight_end);
-        Self::ramp(start, end, 1.0, update, updates)
-    }
-
-    /// The landing-ready weight.
-    pub fn ready_weight_at(&self, update: u64, updates: u64) -> f64 {
-        let (start, end) = (self.ready_weight_start, self.ready_weight_end);
-        Self::ramp(start, end, self.ready_ramp, update, updates)
-    }
-
-    /// How far the release spread has widened, 0 (the model's exact drop) to 1 (the preset's).
-    pub fn spread_at(&self, update: u64, updates: u64) -> f64 {
-        if self.spread_ramp <= 0.0 {
-            1.0
-        } else {
-            Self::ramp(0.0, 1.0, self.spread_ramp, update, updates)
+    /// The energy weight over the run, reward per J.
+    pub fn energy_weight(&self) -> Schedule {
+        Schedule {
+            start: self.energy_weight_start,
+            end: self.energy_weight_end,
         }
     }
 
-    /// `base` (a preset's env config) with the curriculum's reward weights
-    /// and release spread at `update` of `updates`.
+    /// `base` (a preset's env config) with the energy weight in force at
+    /// `update` of `updates`.
     pub fn env_config_at(&self, base: &EnvConfig, update: u64, updates: u64) -> EnvConfig {
         let mut cfg = *base;
-        cfg.reward.energy_per_j = self.energy_weight_at(update, updates);
-        cfg.reward.ready = self.ready_weight_at(update, updates);
-        let spread = self.spread_at(update, updates);
-        cfg.randomization = Randomization::PAPER.lerp(&base.randomization, spread);
+        cfg.reward.energy_per_j = self.energy_weight().at(update, updates);
         cfg
     }
 }
@@ -507,8 +508,9 @@ impl Curriculum {
 pub struct RunConfig {
     pub preset: Preset,
     pub model: RobotModel,
-    /// The reward's base weights (the curriculum moves the energy and
-    /// landing-ready weights from there).
+    /// The reward's weights at the first update: the energy weight is the
+    /// curriculum's start ([`RunConfig::env_config`] keeps them one), and the
+    /// others hold.
     pub reward: RewardConfig,
     /// Parallel environments.
     pub envs: usize,
@@ -580,18 +582,17 @@ impl RunConfig {
     }
 
     /// The `robust` preset's recipe: the values whose `paper` defaults do not
-    /// suit randomised releases (`docs/training.md` has the runs behind each).
+    /// suit randomised releases (`studies/robust_recipe` has the runs behind each).
     pub fn robust() -> Self {
         let base = RunConfig::paper();
         let mut train = base.train.clone();
         let (ppo, cur) = (&mut train.ppo, &mut train.curriculum);
-        // 16M steps imitating the oracle's tables (below). At 12M with the
-        // energy weight rising to 4/J seed 1 lost 0.6 points, 97.0 % against
-        // 97.6 % (docs/imitation.md, Where PPO leaves the tables).
+        // Imitating the oracle's tables (below), the energy's squeeze needs
+        // this long to mend the clone.
         ppo.total_steps = 16_000_000;
+        // One side of the releases teaches both, by the robot's mirror symmetry.
         ppo.canonical_side = true;
-        // At 12M steps, 5 epochs took the wall time of 6M with 10, and
-        // reached 74.2 % success against 46.6 %.
+        // Fewer epochs a rollout buy more rollouts in the same time.
         ppo.update_epochs = 5;
         ppo.learning_rate = 1e-3;
         // Keeps the twist means inside the clip, where a change in them shows.
@@ -602,19 +603,13 @@ impl RunConfig {
         ppo.actor_inputs = ActorInputs::Onboard;
         // Minibatches of 1024 split over the two cores.
         ppo.learner_shards = 2;
-        // Energy at 2.5/J outweighs 20° to 30° of tilt: cheap but not upright.
-        // Starting at 0.25/J let the policy find the costlier motions that
-        // cancel a spin before energy is squeezed out
-        // (PPO alone; seed 1: 85.1 % against 60.0 %). Imitating, the clone
-        // already has a motion: the weight starts at 1/J and rises to 4/J
-        // once PPO has mended the clone (seed 1: 1.91 J against 2.57 J
-        // at 1/J throughout, 97.6 % against 98.3 %).
+        // The clone already has a motion: the energy weight starts light and
+        // rises once PPO has mended the clone.
         cur.energy_weight_start = 1.0;
         cur.energy_weight_end = 4.0;
-        // The per-release oracle's 313 tables, cloned before PPO and kept in
-        // its loss at a weight of 5 to the end, so the energy's squeeze keeps
-        // the oracle's motions (at 2.5/J, seed 1: 2.15 J held against 2.30 J
-        // falling to 0).
+        // The per-release oracle's tables, cloned before PPO and kept in its
+        // loss at a weight of 5 to the end, so the energy's squeeze keeps the
+        // oracle's motions.
         ppo.imitate = Some(Imitation {
             tables: ROBUST_TABLES.into(),
             epochs: 200,
@@ -626,16 +621,10 @@ impl RunConfig {
         ppo.init_log_std = -1.6;
         RunConfig {
             preset: Preset::Robust,
-            // Some credit out to 30° of tilt, where most robust landings start.
-            // No still term: on seed 1 it took the flight's success from
-            // 70.6 % to 52.9 % and raised the landings on their feet only
-            // from 7.0 % to 9.2 % at 2 N m, since a still robot tilted in
-            // roll falls anyway (docs/landing.md, Training for the landing).
-            // The sharp term at 40 (5 before): near 10° of tilt it paid 0.2
-            // per degree against up to 1 per joule, so a joule bought 5° of
-            // tilt. At 40 seed 1 succeeds on 91.8 % against 70.6 %, at 5.02 J
-            // against 3.45 J: a point further along the same success-energy
-            // line (docs/training.md, The tilt term's weight).
+            // Some credit out to 30° of tilt, where most robust landings
+            // start, and a sharp term strong enough that a joule does not
+            // buy degrees of tilt. No still term: a still robot tilted in
+            // roll falls anyway (docs/landing.md, The still touch-down).
             reward: RewardConfig {
                 precise: 40.0,
                 precise_scale_deg: 10.0,
@@ -657,15 +646,63 @@ impl RunConfig {
         }
     }
 
-    /// The environment config of the run's preset, before any curriculum.
+    /// The reward at the first update: `reward` with the curriculum's
+    /// starting energy weight.
+    pub fn reward_at_start(&self) -> RewardConfig {
+        RewardConfig {
+            energy_per_j: self.train.curriculum.energy_weight_start,
+            ..self.reward
+        }
+    }
+
+    /// The environment config of the run's preset at the first update.
     pub fn env_config(&self) -> EnvConfig {
         let mut cfg = EnvConfig {
-            reward: self.reward,
+            reward: self.reward_at_start(),
             ..EnvConfig::for_preset(self.preset, self.model, cat_env::ActionMode::Normalized)
         };
         if self.exact_sensors {
             cfg.randomization = cfg.randomization.without_sensor_errors();
         }
         cfg
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_schedule_moves_linearly_and_holds_after_the_last_update() {
+        let s = Schedule {
+            start: 2.0,
+            end: 0.0,
+        };
+        assert_eq!(
+            [s.at(0, 4), s.at(1, 4), s.at(4, 4), s.at(7, 4)],
+            [2.0, 1.5, 0.0, 0.0]
+        );
+        assert_eq!(Schedule::constant(3.0).at(5, 9), 3.0);
+        let held = PpoConfig {
+            anneal_lr: false,
+            ..PpoConfig::default()
+        };
+        assert_eq!(held.learning_rate().at(9, 10), held.learning_rate);
+    }
+
+    #[test]
+    fn the_robust_tables_are_found_or_every_place_looked_in_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+        let err = find_tables(&[a.clone(), b.clone()]).unwrap_err();
+        assert!(
+            err.contains(&*a.to_string_lossy())
+                && err.contains(&*b.to_string_lossy())
+                && err.contains("policies oracle")
+                && err.contains("--no-imitate"),
+            "{err}"
+        );
+        std::fs::create_dir(&b).unwrap();
+        assert_eq!(find_tables(&[a, b.clone()]).unwrap(), b);
     }
 }

@@ -4,8 +4,8 @@
 
 use anyhow::{Context, Result};
 use cat_env::{Preset, RobotModel};
-use cat_train::config::{RunConfig, TrainConfig};
-use cat_train::imitate::{clone_actor, CloneConfig};
+use cat_train::config::{robust_tables, Imitation, RunConfig, TrainConfig};
+use cat_train::demonstrations::{CloneConfig, Demonstrations};
 use cat_train::ppo::Trainer;
 use cat_train::report::write_report;
 use cat_train::run::{resume, save_checkpoint, EpisodeMeans, RunDir, RunLog};
@@ -13,11 +13,10 @@ use clap::Parser;
 use std::path::PathBuf;
 use std::time::Instant;
 
-/// mimalloc keeps the learner's freed tensors for the next op. With glibc's
-/// allocator, candle's half-megabyte buffers went back to the kernel and came
-/// back as fresh zeroed pages at every op: 13 % of a robust run's CPU was the
-/// kernel's (docs/training.md, A tenth of the time). The weights are the
-/// same bit for bit.
+/// mimalloc keeps the learner's freed tensors for the next op; with glibc's
+/// allocator candle's half-megabyte buffers go back to the kernel and come
+/// back as fresh zeroed pages at every op (studies/robust_recipe). The
+/// weights are the same bit for bit with either.
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
@@ -29,7 +28,7 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
     allow_negative_numbers = true
 )]
 struct Cli {
-    /// Parallel environments (16 with `--preset robust`).
+    /// Parallel environments.
     #[arg(long, default_value_t = 2)]
     envs: usize,
     /// Worker threads for the environments (default: one per core).
@@ -39,12 +38,9 @@ struct Cli {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Release preset: the model's exact drop, or randomised releases.
-    /// `robust` also brings its recipe (`RunConfig::robust`): the defaults of
-    /// --envs, --total-steps, --learning-rate, --update-epochs,
-    /// --energy-weight-start, --energy-weight-end, --bound-coef,
-    /// --precise-weight, --precise-scale, --still-weight, --hidden,
-    /// --actor-inputs, --canonical-side, --learner-shards and --init-log-std
-    /// change, and it imitates the oracle's tables (--imitate); flags given
+    /// Each brings its recipe (`RunConfig::paper`, `RunConfig::robust`) as
+    /// the other flags' defaults (`--preset robust --help` shows them);
+    /// `robust` also imitates the oracle's tables (--imitate). Flags given
     /// on the command line win.
     #[arg(long, value_enum, default_value_t = Preset::Paper)]
     preset: Preset,
@@ -89,10 +85,11 @@ struct Cli {
     /// `robust` recipe: 0; docs/landing.md says why).
     #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().still)]
     still_weight: f64,
-    /// Imitate these open-loop tables (`examples/robust_oracle.rs --tables`):
-    /// clone the actor from them before PPO, then keep their squared error
-    /// in PPO's loss (`cat_train::imitate`). The `robust` recipe imitates
-    /// `results/robust_oracle_tables`, relative to the working folder.
+    /// Imitate these open-loop tables (`policies oracle --tables`): clone the
+    /// actor from them before PPO, then keep their squared error in PPO's
+    /// loss (`cat_train::demonstrations`). The `robust` recipe imitates
+    /// `results/robust_oracle_tables`, found under the working folder or
+    /// the checkout the binary was built from.
     #[arg(long, conflicts_with = "no_imitate")]
     imitate: Option<PathBuf>,
     /// PPO alone: no tables, even the `robust` recipe's.
@@ -103,8 +100,7 @@ struct Cli {
     imitate_epochs: Option<usize>,
     /// Weight of the tables' squared error in PPO's loss at the first update,
     /// moving linearly to --imitate-coef-end (0 and 0: cloning only).
-    /// Default 5: at 6M steps it flew at 2.65 J against 3.09 J with 1, at the
-    /// same success; 20 gave the same as 5 (docs/imitation.md).
+    /// Default 5 (docs/imitation.md).
     #[arg(long, conflicts_with = "no_imitate")]
     imitate_coef: Option<f64>,
     /// The tables' weight at the last update (default 0, DAPG's: PPO alone
@@ -129,17 +125,78 @@ const RESUME_FLAGS: [&str; 6] = [
 /// The most releases of the final evaluation: a million take about a minute.
 const MAX_EVAL_EPISODES: usize = 1_000_000;
 
-/// The command line, the run it asks for (the preset's recipe,
-/// [`RunConfig::of`], with every flag given on the command line winning),
-/// and the `--total-steps` given on the command line, if any (with
-/// `--resume`, it extends the run).
+/// The value of `--preset` on the command line (`--preset X` or
+/// `--preset=X`), read before the parse proper so that its recipe can give
+/// every other flag its default; anything unreadable leaves it to the parse.
+fn preset_given(args: &[std::ffi::OsString]) -> Preset {
+    use clap::ValueEnum;
+    let args: Vec<&str> = args.iter().filter_map(|a| a.to_str()).collect();
+    let value = args
+        .iter()
+        .enumerate()
+        .find_map(|(i, a)| match a.strip_prefix("--preset") {
+            Some(v) if v.starts_with('=') => Some(&v[1..]),
+            Some("") => args.get(i + 1).copied(),
+            _ => None,
+        });
+    value
+        .and_then(|v| Preset::from_str(v, false).ok())
+        .unwrap_or(Preset::Paper)
+}
+
+/// Each flag's default from `recipe`: the hyperparameters field by field
+/// (clap's ids are the field names), the run's own and the reward's.
+fn recipe_defaults(recipe: &RunConfig) -> Vec<(String, String)> {
+    let mut defaults = Vec::new();
+    if let Ok(serde_json::Value::Object(fields)) = serde_json::to_value(&recipe.train) {
+        for (field, value) in fields {
+            let text = match value {
+                serde_json::Value::Number(n) => n.to_string(),
+                serde_json::Value::Bool(b) => b.to_string(),
+                serde_json::Value::String(s) => s,
+                _ => continue,
+            };
+            defaults.push((field, text));
+        }
+    }
+    let r = &recipe.reward;
+    defaults.extend([
+        ("envs".to_string(), recipe.envs.to_string()),
+        (
+            "precise_tolerance".into(),
+            r.precise_tolerance_deg.to_string(),
+        ),
+        ("precise_scale".into(), r.precise_scale_deg.to_string()),
+        ("precise_weight".into(), r.precise.to_string()),
+        ("success_tilt".into(), r.success_tilt_deg.to_string()),
+        ("still_weight".into(), r.still.to_string()),
+    ]);
+    defaults
+}
+
+/// The command with the defaults of `preset`'s recipe.
+fn command_for(preset: Preset) -> clap::Command {
+    use clap::CommandFactory;
+    let mut cmd = Cli::command();
+    for (id, value) in recipe_defaults(&RunConfig::of(preset)) {
+        cmd = cmd.mut_arg(id, |a| a.default_value(value));
+    }
+    cmd
+}
+
+/// The command line, the run it asks for (the preset's recipe, with every
+/// flag given on the command line winning: clap parses each into its typed
+/// field, the recipe's value its default), and the `--total-steps` given on
+/// the command line, if any (with `--resume`, it extends the run).
 fn parse_cli() -> Result<(Cli, RunConfig, Option<u64>)> {
-    use clap::{parser::ValueSource, CommandFactory, FromArgMatches};
-    let matches = Cli::command().get_matches();
+    use clap::{parser::ValueSource, FromArgMatches};
+    let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    let preset = preset_given(&args);
+    let cmd = command_for(preset);
+    let matches = cmd.clone().get_matches_from(&args);
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let given = |id: &str| matches.value_source(id) == Some(ValueSource::CommandLine);
     if cli.resume.is_some() {
-        let cmd = Cli::command();
         let mut refused: Vec<String> = cmd
             .get_arguments()
             .map(|a| a.get_id().as_str())
@@ -169,47 +226,32 @@ fn parse_cli() -> Result<(Cli, RunConfig, Option<u64>)> {
         );
     }
     let mut run = RunConfig::of(cli.preset);
-    // The hyperparameters field by field (clap's ids are the field names).
-    let mut recipe = serde_json::to_value(&run.train)?;
-    if let serde_json::Value::Object(parsed) = serde_json::to_value(&cli.train)? {
-        for (field, value) in parsed {
-            if given(&field) {
-                recipe[field] = value;
-            }
-        }
-    }
-    run.train = serde_json::from_value(recipe)?;
-    if given("envs") {
-        run.envs = cli.envs;
-    }
-    if given("precise_tolerance") {
-        run.reward.precise_tolerance_deg = cli.precise_tolerance;
-    }
-    if given("precise_scale") {
-        run.reward.precise_scale_deg = cli.precise_scale;
-    }
-    if given("precise_weight") {
-        run.reward.precise = cli.precise_weight;
-    }
-    if given("success_tilt") {
-        run.reward.success_tilt_deg = cli.success_tilt;
-    }
-    if given("still_weight") {
-        run.reward.still = cli.still_weight;
-    }
-    if cli.no_imitate {
-        run.train.ppo.imitate = None;
-    }
-    if let Some(tables) = &cli.imitate {
+    let recipe_imitates = run.train.ppo.imitate.take();
+    run.train = cli.train.clone();
+    run.envs = cli.envs;
+    run.reward.precise_tolerance_deg = cli.precise_tolerance;
+    run.reward.precise_scale_deg = cli.precise_scale;
+    run.reward.precise = cli.precise_weight;
+    run.reward.success_tilt_deg = cli.success_tilt;
+    run.reward.still = cli.still_weight;
+    run.train.ppo.imitate = match (&cli.imitate, cli.no_imitate) {
+        (_, true) => None,
         // On a preset without tables, the `robust` recipe's epochs and weight.
-        let recipe = RunConfig::robust().train.ppo.imitate;
-        let im = run
-            .train
-            .ppo
-            .imitate
-            .get_or_insert_with(|| recipe.expect("it imitates"));
-        im.tables = tables.clone();
-    }
+        (Some(tables), false) => Some(Imitation {
+            tables: tables.clone(),
+            ..recipe_imitates
+                .clone()
+                .or(RunConfig::robust().train.ppo.imitate)
+                .expect("the robust recipe imitates")
+        }),
+        (None, false) => match recipe_imitates {
+            Some(im) => Some(Imitation {
+                tables: robust_tables().map_err(anyhow::Error::msg)?,
+                ..im
+            }),
+            None => None,
+        },
+    };
     match run.train.ppo.imitate.as_mut() {
         Some(im) => {
             im.epochs = cli.imitate_epochs.unwrap_or(im.epochs);
@@ -217,14 +259,8 @@ fn parse_cli() -> Result<(Cli, RunConfig, Option<u64>)> {
             im.coef_end = cli.imitate_coef_end.unwrap_or(im.coef_end);
             anyhow::ensure!(
                 im.tables.is_dir(),
-                "--imitate: {} is not a folder of tables{}",
+                "--imitate: {} is not a folder of tables",
                 im.tables.display(),
-                if cli.imitate.is_none() {
-                    " (the `robust` recipe imitates the committed tables: run from the \
-                     repository's root, or give --imitate DIR, or --no-imitate for PPO alone)"
-                } else {
-                    ""
-                }
             );
         }
         None => {
@@ -279,7 +315,8 @@ fn run(cli: Cli, run_cfg: RunConfig, given_total_steps: Option<u64>) -> Result<(
                 PathBuf::from("runs").join(chrono::Local::now().format("%Y%m%d-%H%M%S").to_string())
             });
             // The trainer first: a bad --imitate folder leaves no run folder behind.
-            let mut trainer = Trainer::new(&run_cfg, threads)?;
+            let demos = Demonstrations::of_run(&run_cfg)?;
+            let mut trainer = Trainer::new(&run_cfg, threads, demos)?;
             let dir = RunDir::create(&path, &run_cfg)?;
             if let Some(im) = &run_cfg.train.ppo.imitate {
                 let t0 = Instant::now();
@@ -287,7 +324,7 @@ fn run(cli: Cli, run_cfg: RunConfig, given_total_steps: Option<u64>) -> Result<(
                     epochs: im.epochs,
                     ..CloneConfig::default()
                 };
-                let losses = clone_actor(&mut trainer, &cfg)?;
+                let losses = trainer.clone_actor(&cfg)?;
                 let demos = trainer.demos.as_ref().expect("cloned from them");
                 let n = demos.tilt_deg.len();
                 eprintln!(

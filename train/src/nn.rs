@@ -1,5 +1,7 @@
 //! The network pieces PPO needs, beside the algorithm: running
-//! normalisation, orthogonal init, the two MLPs as candle variables, and Adam.
+//! normalisation, orthogonal init, the two MLPs as candle variables, Adam,
+//! and the gradient helpers (a loss's gradients, their sum and clip, the
+//! minibatch shuffle).
 //!
 //! Written here rather than taken from candle-nn, each for a measured reason:
 //! * Adam runs on the host over flat slices, with moments we own (candle-nn's
@@ -15,6 +17,7 @@ use anyhow::Result;
 use candle_core::{CpuStorage, CustomOp3, Device, Layout, Shape, Tensor, Var};
 use cat_env::ACT_DIM;
 use cat_policies::checkpoint::NamedTensors;
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
@@ -461,10 +464,58 @@ impl Adam {
     }
 }
 
+// The gradient helpers PPO and the demonstrations' clone share.
+
+/// Fisher-Yates with our own RNG: the same order for a seed on any platform.
+pub fn shuffle<T>(v: &mut [T], rng: &mut ChaCha8Rng) {
+    for i in (1..v.len()).rev() {
+        v.swap(i, rng.random_range(0..=i));
+    }
+}
+
+/// `grads += other`, parameter by parameter (both flat, in the net's order).
+pub fn add_gradients(grads: &mut [Vec<f32>], other: &[Vec<f32>]) {
+    for (g, h) in grads.iter_mut().zip(other) {
+        g.iter_mut().zip(h).for_each(|(g, h)| *g += h);
+    }
+}
+
+/// The loss's gradient for every parameter, flat, in the net's order.
+pub fn gradients(net: &Net, loss: &Tensor) -> Result<Vec<Vec<f32>>> {
+    let grads = loss.backward()?;
+    let flat = net.vars.iter().map(|v| match grads.get(v.as_tensor()) {
+        Some(g) => g.flatten_all()?.to_vec1::<f32>(),
+        None => Ok(vec![0.0; v.as_tensor().elem_count()]),
+    });
+    Ok(flat.collect::<candle_core::Result<_>>()?)
+}
+
+/// Scale `grads` down to a global L2 norm of `max_norm` if it is larger.
+pub fn clip_global_norm(grads: &mut [Vec<f32>], max_norm: f64) {
+    let sq = grads.iter().flatten().map(|g| (*g as f64) * (*g as f64));
+    let norm = sq.sum::<f64>().sqrt();
+    if norm > max_norm {
+        let k = (max_norm / (norm + 1e-6)) as f32;
+        grads.iter_mut().flatten().for_each(|g| *g *= k);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    #[test]
+    fn gradients_past_the_bound_are_scaled_to_it_and_others_left_alone() {
+        let mut g = vec![vec![3.0f32, 0.0], vec![4.0]];
+        clip_global_norm(&mut g, 1.0);
+        let norm = g.iter().flatten().map(|x| x * x).sum::<f32>().sqrt();
+        assert!((norm - 1.0).abs() < 1e-5, "{norm}");
+        assert!((g[0][0] / g[1][0] - 0.75).abs() < 1e-6);
+        let mut small = vec![vec![0.3f32, 0.4]];
+        clip_global_norm(&mut small, 1.0);
+        assert_eq!(small, vec![vec![0.3, 0.4]]);
+    }
 
     #[test]
     fn running_mean_std_equals_the_two_pass_statistics_of_all_it_saw() {

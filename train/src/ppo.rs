@@ -13,8 +13,8 @@
 //!   saw) and reward scaling by the running std of the discounted return;
 //! * time-limit truncation bootstrapped (γ V(final obs) added to the reward),
 //!   not treated as terminal;
-//! * with `imitate`, DAPG's demonstration term: the actor's squared error on
-//!   the tables' commands ([`crate::imitate`]), its weight falling to 0.
+//! * with demonstrations, DAPG's term: the actor's squared error on the
+//!   tables' commands ([`crate::demonstrations`]), its weight a schedule.
 //!
 //! Rollouts act on the host through [`cat_policies::LearnedPolicy`], the same
 //! inference `policies eval` uses; candle does the learning, one thread per
@@ -22,9 +22,9 @@
 //! stream, so a seed and `--envs` fix the final weights bit for bit.
 
 use crate::config::{RunConfig, TrainConfig};
-use crate::imitate::{self, Demonstrations, Targets};
-use crate::nn::{Adam, Net, RunningMeanStd};
-use anyhow::Result;
+use crate::demonstrations::{self, CloneConfig, Demonstrations, Targets};
+use crate::nn::{add_gradients, clip_global_norm, gradients, shuffle, Adam, Net, RunningMeanStd};
+use anyhow::{Context, Result};
 use candle_core::{Device, Tensor, D};
 use cat_env::{EnvConfig, EpisodeOutcome, Preset, VecEnv, ACT_DIM, OBS_DIM, OBS_NAMES};
 use cat_policies::checkpoint::{CheckpointMeta, CHECKPOINT_FORMAT};
@@ -43,8 +43,9 @@ fn log_2pi() -> f64 {
 /// Everything a trainer holds between updates (what a checkpoint saves).
 pub struct Trainer {
     pub cfg: TrainConfig,
-    /// The preset's env config with the run's base reward; the curriculum
-    /// derives each update's config from it ([`Trainer::env_config_now`]).
+    /// The preset's env config with the run's reward at the first update;
+    /// the curriculum derives each update's config from it
+    /// ([`Trainer::env_config_now`]).
     pub env_cfg: EnvConfig,
     pub preset: Preset,
     pub envs: VecEnv,
@@ -107,19 +108,23 @@ pub struct UpdateStats {
     pub learning_rate: f64,
     /// The actor's mean squared error on the demonstrations (0 without them).
     pub imitation_loss: f64,
-    /// The curriculum's energy weight (reward per J) and release spread
-    /// (0 exact drop, 1 the preset's) during the rollout.
+    /// The curriculum's energy weight during the rollout, reward per J.
     pub energy_weight: f64,
-    pub release_spread: f64,
     /// Wall time of the rollout and of the learning phase, s.
     pub collect_s: f64,
     pub learn_s: f64,
 }
 
 impl Trainer {
-    /// A fresh trainer for `run`, its environments on `threads` threads.
-    pub fn new(run: &RunConfig, threads: usize) -> Result<Self> {
+    /// A fresh trainer for `run`, its environments on `threads` threads,
+    /// with the demonstrations of the tables it imitates
+    /// ([`Demonstrations::of_run`]; None when it imitates none).
+    pub fn new(run: &RunConfig, threads: usize, demos: Option<Demonstrations>) -> Result<Self> {
         run.validate()?;
+        anyhow::ensure!(
+            demos.is_some() == run.train.ppo.imitate.is_some(),
+            "a run that imitates tables needs their demonstrations, and only such a run"
+        );
         anyhow::ensure!(threads >= 1, "--threads = 0 must be >= 1");
         let (cfg, n_envs) = (run.train.clone(), run.envs);
         let ppo = &cfg.ppo;
@@ -146,13 +151,6 @@ impl Trainer {
         let updates = ppo.num_updates(n_envs);
         let first = cfg.curriculum.env_config_at(&env_cfg, 0, updates);
         let envs = VecEnv::new(first, n_envs, threads, rng.random())?;
-        let demos = match &ppo.imitate {
-            Some(im) => Some(imitate::fly_tables(
-                &env_cfg,
-                &imitate::load_tables(&im.tables)?,
-            )?),
-            None => None,
-        };
         Ok(Trainer {
             demos,
             env_cfg,
@@ -182,6 +180,11 @@ impl Trainer {
 
     /// The current policy with its normalisation, for acting and saving.
     pub fn policy(&self) -> Result<LearnedPolicy> {
+        self.policy_with(&self.obs_rms)
+    }
+
+    /// The current networks with the observation statistics `obs_rms`.
+    fn policy_with(&self, obs_rms: &RunningMeanStd) -> Result<LearnedPolicy> {
         let (hidden, critic) = (self.cfg.ppo.hidden, self.cfg.ppo.critic_width());
         let names = |idx: Vec<usize>| idx.iter().map(|&i| OBS_NAMES[i].to_string()).collect();
         let inputs = self.cfg.ppo.actor_inputs;
@@ -199,9 +202,9 @@ impl Trainer {
                 false => vec![critic, critic],
             },
             activation: "tanh".into(),
-            obs_mean: self.obs_rms.mean.clone(),
-            obs_var: self.obs_rms.var.clone(),
-            obs_count: self.obs_rms.count,
+            obs_mean: obs_rms.mean.clone(),
+            obs_var: obs_rms.var.clone(),
+            obs_count: obs_rms.count,
             obs_clip: self.cfg.ppo.obs_clip,
             preset: self.preset,
             model: self.env_cfg.model,
@@ -216,7 +219,7 @@ impl Trainer {
                 "ret_rms": self.ret_rms,
                 "ret_acc": self.ret_acc,
                 "adam_step": self.adam.step,
-                "reward": self.env_cfg.reward,
+                "reward": self.env_config_now().reward,
                 "exact_sensors": self.exact_sensors,
             }),
         };
@@ -234,22 +237,32 @@ impl Trainer {
         let t_learn = std::time::Instant::now();
         let mut upd = self.learn(&buf)?;
         upd.energy_weight = now.reward.energy_per_j;
-        upd.release_spread = self.spread();
         upd.collect_s = buf.collect_s;
         upd.learn_s = t_learn.elapsed().as_secs_f64();
         self.update += 1;
         Ok((std::mem::take(&mut buf.episodes), upd))
     }
 
-    /// How far the release spread has widened at this update, 0 (the model's
-    /// exact drop) to 1 (the preset's).
-    pub fn spread(&self) -> f64 {
-        let c = &self.cfg.curriculum;
-        c.spread_at(self.update, self.num_updates())
+    /// Fit the actor to the demonstrations before the first update
+    /// ([`demonstrations::clone_actor`]). Returns each epoch's mean loss.
+    pub fn clone_actor(&mut self, cfg: &CloneConfig) -> Result<Vec<f64>> {
+        let demos = self.demos.take().context("no demonstrations to clone")?;
+        let (mut obs_rms, mut rng) = (self.obs_rms.clone(), self.rng.clone());
+        let losses = demonstrations::clone_actor(
+            &demos,
+            cfg,
+            &self.net,
+            self.cfg.ppo.adam_eps,
+            &mut obs_rms,
+            &mut rng,
+            |rms| self.policy_with(rms),
+        );
+        (self.obs_rms, self.rng, self.demos) = (obs_rms, rng, Some(demos));
+        losses
     }
 
     /// The environment config at this update: the preset's, with the
-    /// curriculum's reward weights and release spread.
+    /// curriculum's energy weight.
     pub fn env_config_now(&self) -> EnvConfig {
         let c = &self.cfg.curriculum;
         c.env_config_at(&self.env_cfg, self.update, self.num_updates())
@@ -357,18 +370,17 @@ impl Trainer {
         let returns: Vec<f32> = adv.iter().zip(&buf.values).map(|(a, v)| a + v).collect();
         let b = buf.log_probs.len();
         let mb = b / ppo.num_minibatches;
-        let frac = 1.0 - self.update as f64 / self.num_updates() as f64;
-        let lr = match ppo.anneal_lr {
-            true => frac.max(0.0) * ppo.learning_rate,
-            false => ppo.learning_rate,
-        };
+        let (update, updates) = (self.update, self.num_updates());
+        let lr = ppo.learning_rate().at(update, updates);
         let mut s = UpdateStats {
             learning_rate: lr,
             ..Default::default()
         };
-        // The demonstrations' term (off without `imitate`): its weight moves
-        // linearly from `coef` to `coef_end` over the run.
-        let weight = ppo.imitate.as_ref().map_or(0.0, |im| im.coef_at(frac));
+        // The demonstrations' term (off without `imitate`).
+        let weight = ppo
+            .imitate
+            .as_ref()
+            .map_or(0.0, |im| im.weight().at(update, updates));
         let imitation = match &self.demos {
             Some(d) if weight > 0.0 => Some((Targets::of(&self.policy()?, d), weight)),
             _ => None,
@@ -515,30 +527,6 @@ fn shard_loss(
     })
 }
 
-/// Fisher-Yates with our own RNG: the same order for a seed on any platform.
-pub(crate) fn shuffle<T>(v: &mut [T], rng: &mut ChaCha8Rng) {
-    for i in (1..v.len()).rev() {
-        v.swap(i, rng.random_range(0..=i));
-    }
-}
-
-/// `grads += other`, parameter by parameter (both flat, in the net's order).
-fn add_gradients(grads: &mut [Vec<f32>], other: &[Vec<f32>]) {
-    for (g, h) in grads.iter_mut().zip(other) {
-        g.iter_mut().zip(h).for_each(|(g, h)| *g += h);
-    }
-}
-
-/// The loss's gradient for every parameter, flat, in the net's order.
-pub(crate) fn gradients(net: &Net, loss: &Tensor) -> Result<Vec<Vec<f32>>> {
-    let grads = loss.backward()?;
-    let flat = net.vars.iter().map(|v| match grads.get(v.as_tensor()) {
-        Some(g) => g.flatten_all()?.to_vec1::<f32>(),
-        None => Ok(vec![0.0; v.as_tensor().elem_count()]),
-    });
-    Ok(flat.collect::<candle_core::Result<_>>()?)
-}
-
 /// Generalised advantage estimation over a step-major rollout of
 /// `last_values.len()` environments. `dones[row]` ends the episode at that
 /// row (a truncation's bootstrap is already in its reward), and each env's
@@ -583,16 +571,6 @@ pub fn gaussian_log_prob(a: &Tensor, mu: &Tensor, log_std: &Tensor) -> Result<Te
 /// Entropy of the diagonal Gaussian with `log_std` (ACT_DIM), a scalar.
 pub fn gaussian_entropy(log_std: &Tensor) -> Result<Tensor> {
     Ok((log_std + 0.5 * (1.0 + log_2pi()))?.sum_all()?)
-}
-
-/// Scale `grads` down to a global L2 norm of `max_norm` if it is larger.
-pub fn clip_global_norm(grads: &mut [Vec<f32>], max_norm: f64) {
-    let sq = grads.iter().flatten().map(|g| (*g as f64) * (*g as f64));
-    let norm = sq.sum::<f64>().sqrt();
-    if norm > max_norm {
-        let k = (max_norm / (norm + 1e-6)) as f32;
-        grads.iter_mut().flatten().for_each(|g| *g *= k);
-    }
 }
 
 /// One shard of a minibatch as tensors, its advantages normalised by the
@@ -790,7 +768,7 @@ mod tests {
 
     #[test]
     fn the_truncation_bootstrap_enters_the_reward_at_the_scale_in_force() {
-        let mut t = Trainer::new(&RunConfig::paper(), 1).unwrap();
+        let mut t = Trainer::new(&RunConfig::paper(), 1, None).unwrap();
         t.ret_rms.var[0] = 4.0; // scale 2
         let (gamma, clip) = (t.cfg.ppo.gamma, t.cfg.ppo.obs_clip);
         let buf = RolloutBuffer {
@@ -848,18 +826,6 @@ mod tests {
             .map(|l| (2.0 * std::f64::consts::PI * e).sqrt().ln() + *l as f64)
             .sum();
         assert!((h - want).abs() < 1e-5, "{h} vs {want}");
-    }
-
-    #[test]
-    fn gradients_past_the_bound_are_scaled_to_it_and_others_left_alone() {
-        let mut g = vec![vec![3.0f32, 0.0], vec![4.0]];
-        clip_global_norm(&mut g, 1.0);
-        let norm = g.iter().flatten().map(|x| x * x).sum::<f32>().sqrt();
-        assert!((norm - 1.0).abs() < 1e-5, "{norm}");
-        assert!((g[0][0] / g[1][0] - 0.75).abs() < 1e-6);
-        let mut small = vec![vec![0.3f32, 0.4]];
-        clip_global_norm(&mut small, 1.0);
-        assert_eq!(small, vec![vec![0.3, 0.4]]);
     }
 
     /// Row `t × envs + e` of every buffer is env e's step t, and a
@@ -940,7 +906,7 @@ mod tests {
     fn ppo_raises_the_return_on_the_paper_drop_within_a_short_run() {
         let mut run = RunConfig::paper();
         run.train.ppo.total_steps = 40 * 512;
-        let mut t = Trainer::new(&run, 1).unwrap();
+        let mut t = Trainer::new(&run, 1, None).unwrap();
         let mean = |eps: &[EpisodeOutcome]| {
             eps.iter().map(|e| e.episode_return).sum::<f64>() / eps.len().max(1) as f64
         };

@@ -63,7 +63,7 @@ fn robust_row(name: &str, st: &EvalStats) -> String {
 pub const LANDING_TIME_S: f64 = 1.0;
 
 /// The stall torques every landing result is given at, N m at the servo
-/// shaft (docs/landing.md, The servos).
+/// shaft (docs/landing.md).
 pub const STALL_TORQUES_NM: [f64; 2] = [1.0, 2.0];
 
 /// Robust releases the report lands the learned policy on (the first of its

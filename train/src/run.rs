@@ -17,6 +17,7 @@
 //! checkpoint, or from the start (`run.json`) if none was completed.
 
 use crate::config::{RunConfig, TrainConfig};
+use crate::demonstrations::Demonstrations;
 use crate::nn::{Adam, Net, RunningMeanStd};
 use crate::ppo::{Trainer, UpdateStats};
 use crate::tensorboard::EventWriter;
@@ -93,7 +94,12 @@ impl RunDir {
             );
         }
         let file = path.join(RUN_FILE);
-        write_atomic(&file, &serde_json::to_vec_pretty(run)?)
+        // The reward as it is in force at the first update.
+        let recorded = RunConfig {
+            reward: run.reward_at_start(),
+            ..run.clone()
+        };
+        write_atomic(&file, &serde_json::to_vec_pretty(&recorded)?)
             .with_context(|| format!("writing {}", file.display()))?;
         Ok(RunDir {
             path: path.to_path_buf(),
@@ -218,7 +224,6 @@ impl RunLog {
             ("losses/explained_variance", u.explained_variance),
             ("charts/learning_rate", u.learning_rate),
             ("charts/energy_weight", u.energy_weight),
-            ("charts/release_spread", u.release_spread),
             ("charts/SPS", sps),
         ];
         if t.cfg.ppo.imitate.is_some() {
@@ -345,7 +350,8 @@ pub fn resume(dir: &RunDir, threads: usize, total_steps: Option<u64>) -> Result<
                 "{} has no complete checkpoint ({e}): starting its run from the beginning",
                 dir.path.display()
             );
-            return Ok((Trainer::new(&run, threads)?, true));
+            let demos = Demonstrations::of_run(&run)?;
+            return Ok((Trainer::new(&run, threads, demos)?, true));
         }
         Err(e) => return Err(e.into()),
     };
@@ -387,7 +393,8 @@ fn from_checkpoint(ck: &Path, threads: usize) -> Result<Trainer> {
         train: cfg.clone(),
         exact_sensors,
     };
-    let mut t = Trainer::new(&run, threads)?;
+    let demos = Demonstrations::of_run(&run)?;
+    let mut t = Trainer::new(&run, threads, demos)?;
     let tensors = read_safetensors(&ck.join("policy.safetensors"))?;
     t.net = Net::from_tensors(&tensors)?;
     let opt = read_safetensors(&ck.join("optimizer.safetensors"))?;

@@ -1,6 +1,6 @@
-//! Every numeric flag of `train`, given NaN, infinities, zero, negative and
-//! huge values: each run ends by itself within seconds, with a result or a
-//! clear error, never a panic.
+//! Every flag of `train` that takes a value (read from its `--help`), given
+//! NaN, infinities, zero, negative and huge values: each run ends by itself
+//! within seconds, with a result or a clear error, never a panic.
 
 #[path = "../../tests/support/bounded.rs"]
 mod bounded;
@@ -18,44 +18,6 @@ const VALUES: [&str; 7] = [
     "99999999999999999999",
 ];
 
-const FLAGS: [&str; 35] = [
-    "envs",
-    "threads",
-    "seed",
-    "checkpoint-every",
-    "eval-episodes",
-    "precise-tolerance",
-    "precise-scale",
-    "precise-weight",
-    "success-tilt",
-    "still-weight",
-    "total-steps",
-    "num-steps",
-    "learning-rate",
-    "gamma",
-    "gae-lambda",
-    "num-minibatches",
-    "update-epochs",
-    "clip-coef",
-    "ent-coef",
-    "bound-coef",
-    "vf-coef",
-    "max-grad-norm",
-    "target-kl",
-    "hidden",
-    "critic-hidden",
-    "init-log-std",
-    "obs-clip",
-    "adam-eps",
-    "energy-weight-start",
-    "energy-weight-end",
-    "ready-weight-start",
-    "ready-weight-end",
-    "ready-ramp",
-    "spread-ramp",
-    "anneal-lr",
-];
-
 /// `train` with `extra` flags and `--flag v`: it ends within 30 s, and a
 /// failure says why.
 fn ends_with_a_result_or_an_error(extra: &[String], flag: &str, v: &str, out: &std::path::Path) {
@@ -68,13 +30,28 @@ fn ends_with_a_result_or_an_error(extra: &[String], flag: &str, v: &str, out: &s
     args.extend_from_slice(extra);
     args.extend([format!("--{flag}"), v.into(), "--out".into()]);
     args.push(out.display().to_string());
-    bounded::run_bounded(env!("CARGO_BIN_EXE_train"), &args, Duration::from_secs(30));
+    let cwd = out.parent().unwrap();
+    bounded::run_bounded(
+        env!("CARGO_BIN_EXE_train"),
+        &args,
+        cwd,
+        Duration::from_secs(30),
+    );
 }
 
 #[test]
 fn numeric_flags_never_panic_or_hang() {
     let dir = tempfile::tempdir().unwrap();
-    for (k, flag) in FLAGS.iter().enumerate() {
+    let flags = bounded::value_flags(env!("CARGO_BIN_EXE_train"), &[]);
+    for must in [
+        "learning-rate",
+        "energy-weight-end",
+        "learner-shards",
+        "imitate-coef",
+    ] {
+        assert!(flags.iter().any(|f| f == must), "{must} not in {flags:?}");
+    }
+    for (k, flag) in flags.iter().enumerate() {
         for (m, v) in VALUES.iter().enumerate() {
             let out = dir.path().join(format!("run-{k}-{m}"));
             ends_with_a_result_or_an_error(&[], flag, v, &out);
@@ -92,10 +69,9 @@ fn imitation_flags_never_panic_or_hang() {
         "--imitate".into(),
         tables.display().to_string(),
     ];
-    for (k, flag) in ["imitate-epochs", "imitate-coef", "imitate-coef-end"]
-        .iter()
-        .enumerate()
-    {
+    let flags = bounded::value_flags(env!("CARGO_BIN_EXE_train"), &[]);
+    let imitation = flags.iter().filter(|f| f.starts_with("imitate-"));
+    for (k, flag) in imitation.enumerate() {
         for (m, v) in VALUES.iter().enumerate() {
             let out = dir.path().join(format!("run-{k}-{m}"));
             ends_with_a_result_or_an_error(&extra, flag, v, &out);

@@ -32,7 +32,7 @@ fn trainer(ppo: PpoConfig, preset: Preset, threads: usize, seed: u64) -> Trainer
         },
         ..RunConfig::paper()
     };
-    Trainer::new(&run, threads).unwrap()
+    Trainer::new(&run, threads, None).unwrap()
 }
 
 fn final_weights(threads: usize) -> Vec<u32> {
@@ -165,7 +165,7 @@ fn exact_sensors_train_without_the_sensor_errors_and_resume_so() {
             },
             ..RunConfig::paper()
         };
-        let mut t = Trainer::new(&run, 1).unwrap();
+        let mut t = Trainer::new(&run, 1, None).unwrap();
         let want = if exact {
             SensorErrors::NONE
         } else {
@@ -259,48 +259,37 @@ fn the_bound_loss_brings_a_saturated_mean_back_into_range() {
 }
 
 #[test]
-fn the_release_spread_curriculum_starts_at_the_exact_drop_and_widens_to_the_preset() {
-    use cat_env::Randomization;
+fn the_energy_weight_moves_by_its_schedule_and_the_checkpoint_records_the_weight_in_force() {
     let run = RunConfig {
-        preset: Preset::Robust,
         seed: 3,
         envs: 2,
         train: TrainConfig {
             ppo: small(),
             curriculum: cat_train::config::Curriculum {
-                spread_ramp: 0.5,
-                ..Default::default()
+                energy_weight_start: 1.0,
+                energy_weight_end: 3.0,
             },
         },
         ..RunConfig::paper()
     };
-    let mut t = Trainer::new(&run, 1).unwrap();
+    let mut t = Trainer::new(&run, 1, None).unwrap();
+    let reward_now = |t: &Trainer| t.policy().unwrap().meta.trainer_state["reward"].clone();
+    assert_eq!(reward_now(&t)["energy_per_j"], 1.0);
     let mut seen = Vec::new();
     while t.update < t.num_updates() {
-        let (episodes, upd) = t.iterate().unwrap();
-        let used = t.envs.envs()[0].config().randomization;
-        assert_eq!(
-            used,
-            Randomization::PAPER.lerp(&Randomization::ROBUST, upd.release_spread)
-        );
-        if upd.release_spread == 0.0 {
-            // Every episode of the first rollout is the model's 2 m drop.
-            let first = episodes[0].touchdown_s.unwrap();
-            assert!(episodes
-                .iter()
-                .all(|e| e.touchdown_s.is_none_or(|s| (s - first).abs() < 0.03)));
-        }
-        seen.push(upd.release_spread);
+        let (_, upd) = t.iterate().unwrap();
+        seen.push(upd.energy_weight);
     }
-    // 4 updates, ramp over the first half: 0, 0.5, then the preset's.
-    assert_eq!(seen, [0.0, 0.5, 1.0, 1.0]);
-    // Without a ramp the preset's spread is used from the start.
-    let mut t = trainer(small(), Preset::Robust, 1, 3);
-    assert_eq!(t.iterate().unwrap().1.release_spread, 1.0);
-    assert_eq!(
-        t.envs.envs()[0].config().randomization,
-        Randomization::ROBUST
-    );
+    // 4 updates: 1 + 2 · update / 4 during each rollout, 3 after the last.
+    assert_eq!(seen, [1.0, 1.5, 2.0, 2.5]);
+    assert_eq!(reward_now(&t)["energy_per_j"], 3.0);
+    // The run's file records the weight at the first update, not the
+    // reward's own default.
+    let dir = tempfile::tempdir().unwrap();
+    RunDir::create(dir.path(), &run).unwrap();
+    let recorded: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join(RUN_FILE)).unwrap()).unwrap();
+    assert_eq!(recorded["reward"]["energy_per_j"], 1.0);
 }
 
 #[test]
@@ -369,8 +358,12 @@ fn the_robust_preset_brings_its_recipe_and_the_command_line_still_wins() {
     let want = serde_json::json!({"tables": tables, "epochs": 3, "coef": 0.5, "coef_end": 0.25});
     assert_eq!(own["imitate"], want);
     // On `paper`, --imitate brings the robust recipe's epochs and weight.
+    let paper_tables = common::tables_dir_of(dir.path(), Preset::Paper);
+    let paper_tables = paper_tables.to_str().unwrap();
+    let recipe =
+        serde_json::json!({"tables": paper_tables, "epochs": 200, "coef": 5.0, "coef_end": 5.0});
     assert_eq!(
-        run_with("paper", "p1", &["--imitate", tables]).hyperparameters["imitate"],
+        run_with("paper", "p1", &["--imitate", paper_tables]).hyperparameters["imitate"],
         recipe
     );
     let paper = run("paper", "p");
@@ -500,8 +493,9 @@ fn a_run_killed_before_its_first_checkpoint_restarts_from_the_beginning() {
 }
 
 #[test]
-fn the_robust_recipe_without_its_tables_says_where_they_should_be_and_leaves_nothing() {
-    // Tests run in the crate's folder; the tables are the repository's.
+fn a_missing_tables_folder_is_refused_by_name_and_leaves_nothing() {
+    // Outside the checkout, the recipe finds the checkout's own tables
+    // (`config::find_tables` is tested for the folder it cannot find).
     let dir = tempfile::tempdir().unwrap();
     let attempt = |args: &[&str]| {
         let o = Command::new(env!("CARGO_BIN_EXE_train"))
@@ -516,12 +510,6 @@ fn the_robust_recipe_without_its_tables_says_where_they_should_be_and_leaves_not
         assert!(!dir.path().join("run").exists(), "{args:?}");
         String::from_utf8_lossy(&o.stderr).into_owned()
     };
-    let err = attempt(&["--preset", "robust"]);
-    assert!(
-        err.contains("results/robust_oracle_tables is not a folder of tables")
-            && err.contains("--no-imitate"),
-        "{err}"
-    );
     let err = attempt(&["--preset", "robust", "--imitate", "nowhere"]);
     assert!(err.contains("nowhere is not a folder of tables"), "{err}");
     let err = attempt(&["--imitate-coef", "2"]);

@@ -5,7 +5,9 @@
 use crate::flags::{
     episode_config, parse_policy, AfterTouchDown, Common, LandingFlags, PolicySpec,
 };
-use crate::output::{landing_stats_table, landing_table, stats_table, with_actor_inputs};
+use crate::output::{
+    landing_stats_table, landing_table, print_json, stats_table, with_actor_inputs,
+};
 use anyhow::{bail, Result};
 use cat_env::landing::{LandingConfig, LandingServos};
 use cat_env::table::{fly_table, Ending};
@@ -213,8 +215,10 @@ pub fn run(args: EvalArgs) -> Result<()> {
                 stats,
                 landing: landed,
             };
-            let v = with_actor_inputs(serde_json::to_value(report)?, meta.as_ref());
-            println!("{}", serde_json::to_string_pretty(&v)?);
+            print_json(with_actor_inputs(
+                serde_json::to_value(report)?,
+                meta.as_ref(),
+            ))?;
         } else {
             print!("{}", stats_table(&stats));
             if let Some(l) = landed {
@@ -237,8 +241,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         if json {
             let mut v = serde_json::to_value(flight)?;
             v["landing"] = serde_json::to_value(report)?;
-            let v = with_actor_inputs(v, meta.as_ref());
-            println!("{}", serde_json::to_string_pretty(&v)?);
+            print_json(with_actor_inputs(v, meta.as_ref()))?;
         } else {
             print!("{}", flight.to_table());
             print!("{}", landing_table(&report));
@@ -261,8 +264,10 @@ pub fn run(args: EvalArgs) -> Result<()> {
     };
     let report = EvalReport::from(&summary);
     if json {
-        let v = with_actor_inputs(serde_json::to_value(report)?, meta.as_ref());
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        print_json(with_actor_inputs(
+            serde_json::to_value(report)?,
+            meta.as_ref(),
+        ))?;
     } else {
         print!("{}", report.to_table());
     }

@@ -1,11 +1,13 @@
 //! `policies`: evaluate schedules, reproduce the paper's studies, tune and
-//! optimise open-loop schedules, animate and export policies. A module per
+//! optimise open-loop schedules, search the per-release oracle's tables,
+//! animate and export policies. A module per
 //! command; `flags` holds what they share and `output` what they print.
 
 mod animate;
 mod eval;
 mod export;
 mod flags;
+mod oracle;
 mod output;
 mod search;
 
@@ -46,6 +48,7 @@ enum Command {
     TunePaper(search::TunePaperArgs),
     #[command(allow_negative_numbers = true)]
     Optimize(search::OptimizeArgs),
+    Oracle(oracle::OracleArgs),
 }
 
 fn main() {
@@ -69,5 +72,6 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::TunePaper(args) => search::tune_paper(args),
         Command::Optimize(args) => search::optimize(args),
+        Command::Oracle(args) => oracle::run(args),
     }
 }

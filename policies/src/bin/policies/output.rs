@@ -7,6 +7,13 @@ use cat_policies::evaluate::{Distribution, EvalStats, LandingStats};
 use cat_policies::report::EvalReport;
 use cat_policies::search::Found;
 
+/// Print `v` as pretty JSON, with its provenance (`cat_policies::provenance`).
+pub fn print_json(mut v: serde_json::Value) -> Result<()> {
+    v["provenance"] = cat_policies::provenance();
+    println!("{}", serde_json::to_string_pretty(&v)?);
+    Ok(())
+}
+
 /// The distribution of many releases as a readable table.
 pub fn stats_table(s: &EvalStats) -> String {
     let out = format!(
@@ -65,7 +72,7 @@ pub fn print_found<S>(
         v["feasible"] = best.feasible.into();
         v["tilt_bound_deg"] = tilt.into();
         v["evaluations"] = best.evaluations.into();
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        print_json(v)?;
     } else {
         print!("{}", report.to_table());
         println!(
