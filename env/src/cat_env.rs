@@ -127,6 +127,8 @@ pub enum EnvError {
     },
     #[error("step() after the episode ended: call reset() first")]
     EpisodeOver,
+    #[error("step() before the first reset(): call reset() first")]
+    NotReset,
     #[error("invalid environment config: {0}")]
     Config(String),
     #[error(transparent)]
@@ -213,9 +215,19 @@ pub struct CatEnv {
     obs: [f32; OBS_DIM],
     /// The servo commands in force, rad/s (the latency holds them into the next period).
     rates_in_force: [f64; ACT_DIM],
+    /// Whether `reset` has started an episode yet.
+    ever_reset: bool,
 }
 
 impl CatEnv {
+    /// Why a step cannot be taken now that the env is done.
+    fn over(&self) -> EnvError {
+        match self.ever_reset {
+            true => EnvError::EpisodeOver,
+            false => EnvError::NotReset,
+        }
+    }
+
     /// A new environment; call [`CatEnv::reset`] before stepping.
     pub fn new(cfg: EnvConfig) -> Result<Self, EnvError> {
         cfg.model.validate().map_err(FlightError::from)?;
@@ -231,7 +243,11 @@ impl CatEnv {
                 cfg.max_time_s
             )));
         }
+        cfg.reward.validate().map_err(EnvError::Config)?;
         cfg.randomization.check()?;
+        cfg.randomization
+            .check_model(&cfg.model)
+            .map_err(FlightError::from)?;
         if let Some(l) = &cfg.landing {
             l.validate()?;
         }
@@ -247,6 +263,7 @@ impl CatEnv {
             episode_return: 0.0,
             steps: 0,
             done: true,
+            ever_reset: false,
             obs_low: [0.0; OBS_DIM],
             obs_high: [0.0; OBS_DIM],
             sensors: Sensors::new(
@@ -351,6 +368,7 @@ impl CatEnv {
         self.episode_return = 0.0;
         self.steps = 0;
         self.done = false;
+        self.ever_reset = true;
         self.landing = None;
         self.rates_in_force = [0.0; ACT_DIM];
         let inertia = release_inertia(&self.cfg.model, &release.shape_rad);
@@ -374,7 +392,7 @@ impl CatEnv {
         mut trace: Option<&mut Vec<TracePoint>>,
     ) -> Result<EpisodeOutcome, EnvError> {
         if self.done {
-            return Err(EnvError::EpisodeOver);
+            return Err(self.over());
         }
         let t_max = self.cfg.max_time_s;
         let record = |f: &Flight, trace: &mut Option<&mut Vec<TracePoint>>| {
@@ -429,7 +447,7 @@ impl CatEnv {
             });
         }
         if self.done {
-            return Err(EnvError::EpisodeOver);
+            return Err(self.over());
         }
         let mut clipped = [false; ACT_DIM];
         let mut rates = [0.0; ACT_DIM];

@@ -8,9 +8,14 @@
 //! * anything that is not a regular file (a device such as `/dev/null`, a
 //!   folder, a FIFO, a socket) is refused, never replaced;
 //! * an existing file keeps its permissions (a 600 file stays 600);
-//! * a missing folder is an error: nothing is created unasked.
+//! * a missing folder is an error: nothing is created unasked;
+//! * a chain of more than [`MAX_LINKS`] symlinks (a loop) is an error.
 //!
-//! Every error names the path.
+//! [`check_outputs`] refuses, before any work starts, what `write_atomic`
+//! would refuse at the end, and outputs that collide: the same file given
+//! twice, or an output that is one of the command's own inputs.
+//!
+//! Every error names the path (and, from `check_outputs`, the flag).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -26,19 +31,93 @@ fn named(path: &Path, e: std::io::Error) -> std::io::Error {
     at(path, e, kind)
 }
 
+/// The most symlinks followed from one path, as Linux's own limit.
+pub const MAX_LINKS: usize = 40;
+
 /// Where a write to `path` lands: `path`, or the file its symlinks point to.
 fn resolve(path: &Path) -> std::io::Result<PathBuf> {
-    match std::fs::symlink_metadata(path) {
-        Ok(m) if m.file_type().is_symlink() => {
-            let target = std::fs::read_link(path).map_err(|e| named(path, e))?;
-            let target = match target.is_absolute() {
-                true => target,
-                false => path.parent().unwrap_or(Path::new(".")).join(target),
-            };
-            resolve(&target)
+    let mut at_now = path.to_path_buf();
+    for _ in 0..=MAX_LINKS {
+        match std::fs::symlink_metadata(&at_now) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let target = std::fs::read_link(&at_now).map_err(|e| named(&at_now, e))?;
+                at_now = match target.is_absolute() {
+                    true => target,
+                    false => at_now.parent().unwrap_or(Path::new(".")).join(target),
+                };
+            }
+            _ => return Ok(at_now),
         }
-        _ => Ok(path.to_path_buf()),
     }
+    Err(at(
+        path,
+        format!("more than {MAX_LINKS} symbolic links (a loop?)"),
+        std::io::ErrorKind::InvalidInput,
+    ))
+}
+
+/// The file a write to `path` replaces, as one name for comparisons: its
+/// links followed, its folder made canonical.
+fn identity(path: &Path) -> std::io::Result<PathBuf> {
+    let target = resolve(path)?;
+    let dir = target
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let dir = dir
+        .canonicalize()
+        .map_err(|_| at(dir, "no such folder", std::io::ErrorKind::NotFound))?;
+    Ok(match target.file_name() {
+        Some(name) => dir.join(name),
+        None => dir,
+    })
+}
+
+/// Refuse `path` as an output now if [`write_atomic`] would refuse it at
+/// the end: a symlink loop, a missing folder, or something that is not a
+/// regular file (a folder, a FIFO, a device, a socket).
+pub fn check_output(path: &Path) -> std::io::Result<()> {
+    let target = identity(path)?;
+    match std::fs::metadata(&target) {
+        Ok(m) if !m.is_file() => Err(at(
+            path,
+            "not a regular file (a device, folder or pipe): refusing to replace it",
+            std::io::ErrorKind::InvalidInput,
+        )),
+        Ok(_) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(named(path, e)),
+    }
+}
+
+/// A command's outputs and inputs, checked before its work: each output as
+/// [`check_output`] checks it, no file given for two outputs, and no output
+/// that is one of the inputs. Each pair is (the flag, the path); the error
+/// names the flags and the path.
+pub fn check_outputs(outputs: &[(&str, &Path)], inputs: &[(&str, &Path)]) -> std::io::Result<()> {
+    let mut seen: Vec<(&str, PathBuf)> = Vec::new();
+    for &(flag, path) in outputs {
+        check_output(path).map_err(|e| std::io::Error::new(e.kind(), format!("--{flag}: {e}")))?;
+        let id = identity(path)?;
+        if let Some((other, _)) = seen.iter().find(|(_, p)| *p == id) {
+            return Err(at(
+                path,
+                format!("given for both --{other} and --{flag}: each output needs its own file"),
+                std::io::ErrorKind::InvalidInput,
+            ));
+        }
+        for &(input, input_path) in inputs {
+            if identity(input_path).is_ok_and(|i| i == id) {
+                return Err(at(
+                    path,
+                    format!("--{flag} would overwrite the input --{input}"),
+                    std::io::ErrorKind::InvalidInput,
+                ));
+            }
+        }
+        seen.push((flag, id));
+    }
+    Ok(())
 }
 
 /// Write `bytes` to `path` atomically, as the module says.
@@ -97,6 +176,74 @@ mod tests {
         let _ = std::fs::remove_dir_all(&d);
         std::fs::create_dir_all(&d).unwrap();
         d
+    }
+
+    #[test]
+    fn a_symlink_loop_is_refused_by_name_before_and_at_the_write() {
+        let d = temp_dir("loop");
+        let (a, b) = (d.join("loopA"), d.join("loopB"));
+        std::os::unix::fs::symlink(&b, &a).unwrap();
+        std::os::unix::fs::symlink(&a, &b).unwrap();
+        for err in [
+            write_atomic(&a, b"x").unwrap_err().to_string(),
+            check_output(&a).unwrap_err().to_string(),
+        ] {
+            assert!(
+                err.contains("loopA") && err.contains("symbolic links"),
+                "{err}"
+            );
+        }
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn outputs_are_refused_before_work_when_they_collide_or_cannot_be_written() {
+        let d = temp_dir("outputs");
+        let (csv, png) = (d.join("out.csv"), d.join("out.png"));
+        let table = d.join("table.csv");
+        std::fs::write(&table, "t").unwrap();
+        assert!(
+            check_outputs(&[("csv", &csv), ("histogram", &png)], &[("policy", &table)]).is_ok()
+        );
+        let err = check_outputs(&[("csv", &csv), ("histogram", &csv)], &[])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("--csv") && err.contains("--histogram"),
+            "{err}"
+        );
+        // The same file by another name: through a link, or with `..`.
+        let link = d.join("link.csv");
+        std::os::unix::fs::symlink(&table, &link).unwrap();
+        let dotted = d.join("sub/../table.csv");
+        std::fs::create_dir(d.join("sub")).unwrap();
+        for out in [&table, &link, &dotted] {
+            let err = check_outputs(&[("out", out)], &[("policy", &table)])
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains("--out") && err.contains("--policy"), "{err}");
+        }
+        // A folder, a missing folder, a FIFO.
+        let err = check_outputs(&[("out", &d)], &[]).unwrap_err().to_string();
+        assert!(
+            err.contains("--out") && err.contains("not a regular file"),
+            "{err}"
+        );
+        let missing = d.join("nowhere/x.csv");
+        let err = check_outputs(&[("csv", &missing)], &[])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("--csv") && err.contains("no such folder"),
+            "{err}"
+        );
+        let fifo = d.join("fifo");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        if made.is_ok_and(|s| s.success()) {
+            let err = check_output(&fifo).unwrap_err().to_string();
+            assert!(err.contains("not a regular file"), "{err}");
+        }
+        std::fs::remove_dir_all(&d).unwrap();
     }
 
     #[test]

@@ -103,24 +103,88 @@ impl Default for LandingConfig {
 
 impl LandingConfig {
     pub fn validate(&self) -> Result<(), LandingError> {
-        let bad = |what: &str| Err(LandingError::Config(what.to_string()));
-        if !(self.duration_s >= 0.0 && self.duration_s.is_finite()) {
-            return bad("duration_s must be ≥ 0");
+        let bad = |field: &str, value: f64, bound: &str| {
+            Err(LandingError::Config(format!(
+                "{field} = {} must be {bound}",
+                crate::model::readable(value)
+            )))
+        };
+        let within = |v: f64, lo: f64, hi: f64| (lo..=hi).contains(&v);
+        let checks: [(&str, f64, bool, &str); 11] = [
+            (
+                "duration_s",
+                self.duration_s,
+                within(self.duration_s, 0.0, 60.0),
+                "in [0, 60] s",
+            ),
+            (
+                "substeps",
+                self.substeps as f64,
+                (1..=1024).contains(&self.substeps),
+                "in [1, 1024]",
+            ),
+            (
+                "solver_iterations",
+                self.solver_iterations as f64,
+                (1..=64).contains(&self.solver_iterations),
+                "in [1, 64]",
+            ),
+            (
+                "yoke_mass_kg",
+                self.yoke_mass_kg,
+                within(self.yoke_mass_kg, 1e-9, 10.0),
+                "in [1e-9, 10] kg",
+            ),
+            (
+                "stall_torque_nm",
+                self.stall_torque_nm,
+                self.stall_torque_nm > 0.0 && self.stall_torque_nm <= 1e3,
+                "in (0, 1000] N m",
+            ),
+            (
+                "stiffness_nm_per_rad",
+                self.stiffness_nm_per_rad,
+                within(self.stiffness_nm_per_rad, 0.0, 1e6),
+                "in [0, 1e6] N m/rad",
+            ),
+            (
+                "damping_nms_per_rad",
+                self.damping_nms_per_rad,
+                within(self.damping_nms_per_rad, 0.0, 1e4),
+                "in [0, 1e4] N m s/rad",
+            ),
+            (
+                "friction",
+                self.friction,
+                within(self.friction, 0.0, 10.0),
+                "in [0, 10]",
+            ),
+            (
+                "restitution",
+                self.restitution,
+                within(self.restitution, 0.0, 1.0),
+                "in [0, 1]",
+            ),
+            (
+                "rest_tilt_deg",
+                self.rest_tilt_deg,
+                within(self.rest_tilt_deg, 0.0, 180.0),
+                "in [0, 180] degrees",
+            ),
+            (
+                "force_window_s",
+                self.force_window_s,
+                within(self.force_window_s, 0.0, 1.0),
+                "in [0, 1] s",
+            ),
+        ];
+        for (field, value, ok, bound) in checks {
+            if !ok {
+                return bad(field, value, bound);
+            }
         }
-        if self.substeps == 0 {
-            return bad("substeps must be ≥ 1");
-        }
-        if !(self.stall_torque_nm > 0.0
-            && self.stiffness_nm_per_rad >= 0.0
-            && self.damping_nms_per_rad >= 0.0)
-        {
-            return bad("stall torque must be > 0 and the servo gains ≥ 0");
-        }
-        if !(self.rest_tilt_deg >= 0.0 && self.rest_speed_m_s >= 0.0) {
-            return bad("rest tolerances must be ≥ 0");
-        }
-        if !(self.force_window_s >= 0.0 && self.force_window_s.is_finite()) {
-            return bad("force_window_s must be ≥ 0");
+        if !within(self.rest_speed_m_s, 0.0, 100.0) {
+            return bad("rest_speed_m_s", self.rest_speed_m_s, "in [0, 100] m/s");
         }
         Ok(())
     }

@@ -41,6 +41,13 @@ pub enum ModelError {
         lower: f64,
         upper: f64,
     },
+    /// The model is within its bounds, but the release spread draws robots
+    /// outside them (the spread's `extreme` end).
+    #[error("the preset's spread (masses and servo limits) draws robots outside the model's bounds at its {extreme} end: {cause}")]
+    Spread {
+        extreme: &'static str,
+        cause: Box<ModelError>,
+    },
     /// A value outside the range the model's geometry allows.
     #[error("{field} = {} is outside [{}, {}]", readable(*value), readable(*min), readable(*max))]
     OutOfRange {

@@ -182,6 +182,28 @@ impl Randomization {
         Ok(())
     }
 
+    /// Refuse `base` if a robot this spread can draw from it leaves the
+    /// model's bounds ([`RobotModel::validate`]): every spread field at both
+    /// of its extremes, the field and the extreme named.
+    pub fn check_model(&self, base: &RobotModel) -> Result<(), crate::model::ModelError> {
+        for sign in [-1.0, 1.0] {
+            let mut m = *base;
+            m.torso.mass_kg *= 1.0 + sign * self.mass_spread;
+            m.legs.mass_kg *= 1.0 + sign * self.mass_spread;
+            for v in m.servos.rate_limit_rad_s.iter_mut() {
+                *v *= 1.0 + sign * self.servo_limit_spread;
+            }
+            for v in m.servos.accel_limit_rad_s2.iter_mut() {
+                *v *= 1.0 + sign * self.servo_accel_spread;
+            }
+            m.validate().map_err(|e| crate::model::ModelError::Spread {
+                extreme: if sign < 0.0 { "low" } else { "high" },
+                cause: Box::new(e),
+            })?;
+        }
+        Ok(())
+    }
+
     /// Draw a robot and a release from `base` (the nominal robot). Every
     /// spread is uniform. The spin's axis is uniform on the sphere: a point
     /// drawn uniformly in the unit ball (rejection from the cube), normalised.

@@ -3,8 +3,8 @@
 //! Per control step: `−energy_per_j × ΔE`, the servo work done in the step.
 //! At touch-down (terminal), with the tilts of both halves and the shape:
 //! `upright × ½(cos tilt_F + cos tilt_B)` (+upright on the feet, −upright on
-//! the back), `precise × ½(sharp(tilt_F) + sharp(tilt_B))` with
-//! `sharp(t) = exp(−max(t − tolerance, 0)/scale)` for the last degrees (the
+//! the back), `precise × ½(p(tilt_F) + p(tilt_B))` with
+//! `p(t) = exp(−max(t − tolerance, 0)/scale)` for the last degrees (the
 //! mean of the halves: each half earns its own share), `ready × readiness` (1 when legs and waist are within 10° of
 //! landing shape, falling linearly to 0 at 180° beyond), `still × stillness`
 //! (1 with every servo stopped, `s/(s + Σ|q̇|)` otherwise), `feet_first` when a leg touches first,
@@ -40,13 +40,13 @@ pub struct RewardConfig {
     pub energy_per_j: f64,
     /// Scale of the cosine attitude term. 10: dominates energy, so upright always beats cheap.
     pub upright: f64,
-    /// Scale of the sharp attitude term, the mean of both halves' shares. 5:
+    /// Scale of the precise attitude term, the mean of both halves' shares. 5:
     /// rewards the last degrees that the cosine barely sees; one half alone
     /// earns at most half of it.
     pub precise: f64,
-    /// Tilt scale of the sharp term, degrees. 2°: most of it is earned inside 5°.
+    /// Tilt scale of the precise term, degrees. 2°: most of it is earned inside 5°.
     pub precise_scale_deg: f64,
-    /// Tilt inside which the sharp term is already full, degrees. 0: every
+    /// Tilt inside which the precise term is already full, degrees. 0: every
     /// fraction of a degree counts.
     #[serde(default)]
     pub precise_tolerance_deg: f64,
@@ -119,6 +119,44 @@ pub struct TouchDownPose {
 }
 
 impl RewardConfig {
+    /// Refuse weights and scales that give no reward a trainer can use,
+    /// naming the field: a weight must be finite and in [0, 1e6], a scale
+    /// or a bound positive and finite.
+    pub fn validate(&self) -> Result<(), String> {
+        let weights = [
+            ("energy_per_j", self.energy_per_j),
+            ("upright", self.upright),
+            ("precise", self.precise),
+            ("ready", self.ready),
+            ("still", self.still),
+            ("feet_first", self.feet_first),
+            ("success", self.success),
+            ("on_feet", self.on_feet),
+        ];
+        for (field, v) in weights {
+            if !(0.0..=1e6).contains(&v) {
+                return Err(format!("reward.{field} = {v} must be in [0, 1e6]"));
+            }
+        }
+        let scales = [
+            ("precise_scale_deg", self.precise_scale_deg, 180.0),
+            ("still_scale_rad_s", self.still_scale_rad_s, 1e3),
+            ("success_tilt_deg", self.success_tilt_deg, 180.0),
+        ];
+        for (field, v, max) in scales {
+            if !(v > 0.0 && v <= max) {
+                return Err(format!("reward.{field} = {v} must be in (0, {max}]"));
+            }
+        }
+        if !(0.0..=180.0).contains(&self.precise_tolerance_deg) {
+            return Err(format!(
+                "reward.precise_tolerance_deg = {} must be in [0, 180]",
+                self.precise_tolerance_deg
+            ));
+        }
+        Ok(())
+    }
+
     /// The cost of `work_j` joules of servo work.
     pub fn energy_cost(&self, work_j: f64) -> f64 {
         -self.energy_per_j * work_j
@@ -153,11 +191,11 @@ impl RewardConfig {
     pub fn terminal(&self, l: &TouchDownPose) -> f64 {
         let (tf, tb) = (l.tilt_front_deg, l.tilt_back_deg);
         let cos = 0.5 * (tf.to_radians().cos() + tb.to_radians().cos());
-        let sharp_of =
+        let precise_of =
             |t: f64| (-(t - self.precise_tolerance_deg).max(0.0) / self.precise_scale_deg).exp();
-        let sharp = 0.5 * (sharp_of(tf) + sharp_of(tb));
+        let precise_share = 0.5 * (precise_of(tf) + precise_of(tb));
         self.upright * cos
-            + self.precise * sharp
+            + self.precise * precise_share
             + self.ready * Self::readiness(&l.joints_rad)
             + self.still * self.stillness(&l.joint_rates_rad_s)
             + if l.feet_first { self.feet_first } else { 0.0 }
@@ -209,7 +247,7 @@ mod tests {
     }
 
     #[test]
-    fn the_sharp_term_is_the_mean_of_both_halves_shares() {
+    fn the_precise_term_is_the_mean_of_both_halves_shares() {
         let r = RewardConfig {
             upright: 0.0,
             ready: 0.0,
@@ -225,10 +263,10 @@ mod tests {
             joint_rates_rad_s: [0.0; 5],
             feet_first: false,
         };
-        let sharp = |t: f64| (-t / r.precise_scale_deg).exp();
+        let p = |t: f64| (-t / r.precise_scale_deg).exp();
         // One half perfect, the other far off: half the term, not none of it.
         let one_half = r.terminal(&pose(0.0, 90.0));
-        assert!((one_half - r.precise * 0.5 * (1.0 + sharp(90.0))).abs() < 1e-12);
+        assert!((one_half - r.precise * 0.5 * (1.0 + p(90.0))).abs() < 1e-12);
         assert!(one_half > 0.49 * r.precise && one_half < 0.51 * r.precise);
         // Swapping the halves changes nothing; both perfect earn it all.
         assert_eq!(r.terminal(&pose(3.0, 1.0)), r.terminal(&pose(1.0, 3.0)));

@@ -46,6 +46,12 @@ pub enum TableError {
     Empty,
     #[error("{path}: {message}")]
     Io { path: String, message: String },
+    /// An error in the table read from `path`.
+    #[error("{path}: {error}")]
+    In {
+        path: String,
+        error: Box<TableError>,
+    },
 }
 
 const COLUMNS: [&str; 6] = ["t_s", "servo2", "servo3", "servo5", "servo7", "servo9"];
@@ -161,6 +167,14 @@ impl ServoTable {
         out
     }
 
+    /// The servos (action indices) that some row commands past `model`'s rate limit.
+    pub fn servos_past_limits(&self, model: &crate::model::RobotModel) -> Vec<usize> {
+        let limits = model.servos.rate_limit_rad_s;
+        (0..5)
+            .filter(|&j| self.rates.iter().any(|r| r[j].abs() > limits[j]))
+            .collect()
+    }
+
     /// Number of rows.
     pub fn len(&self) -> usize {
         self.times_s.len()
@@ -256,7 +270,10 @@ impl ServoTable {
             path: path.display().to_string(),
             message: e.to_string(),
         })?;
-        Self::from_csv_str(&text)
+        Self::from_csv_str(&text).map_err(|e| TableError::In {
+            path: path.display().to_string(),
+            error: Box::new(e),
+        })
     }
 
     /// Write a CSV file atomically (temporary file, then rename).

@@ -514,3 +514,18 @@ fn the_outcome_success_is_the_models_whatever_the_bonus_bound() {
         "no landing-ready touch-down past 10° in 200"
     );
 }
+
+#[test]
+fn a_model_the_release_spread_pushes_out_of_bounds_is_refused_at_construction() {
+    use cat_env::{EnvConfig, Preset, RobotModel};
+    let mut model = RobotModel::paper();
+    model.torso.mass_kg = 1000.0; // at the bound: the robust +10 % passes it
+    let exact = EnvConfig::for_preset(Preset::Paper, model, ActionMode::Normalized);
+    assert!(CatEnv::new(exact).is_ok());
+    let robust = EnvConfig::for_preset(Preset::Robust, model, ActionMode::Normalized);
+    let err = CatEnv::new(robust).err().unwrap().to_string();
+    assert!(
+        err.contains("torso.mass_kg") && err.contains("high end"),
+        "{err}"
+    );
+}
