@@ -258,6 +258,13 @@ impl CheckpointMeta {
             if wanted.is_empty() {
                 return Err(format!("{field}: no inputs"));
             }
+            if let Some((k, w)) = wanted
+                .iter()
+                .enumerate()
+                .find(|(k, w)| wanted[..*k].contains(w))
+            {
+                return Err(format!("{field}: `{w}` is named twice (at {k} and before)"));
+            }
             wanted
                 .iter()
                 .map(|w| {
@@ -379,25 +386,50 @@ pub fn resolve_checkpoint(path: &Path) -> Result<PathBuf, CheckpointError> {
     if path.join("checkpoint.json").is_file() {
         return Ok(path.to_path_buf());
     }
-    let latest = path.join("checkpoints").join("latest");
+    let checkpoints = path.join("checkpoints");
+    let complete = |dir: &Path| {
+        dir.join("checkpoint.json").is_file() && dir.join("policy.safetensors").is_file()
+    };
+    // The newest `update-N` folder that holds a whole checkpoint, for a run
+    // whose `latest` is missing or names a folder that is not there.
+    let newest = || {
+        std::fs::read_dir(&checkpoints)
+            .ok()?
+            .filter_map(|e| e.ok())
+            .filter_map(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                let n: u64 = name.strip_prefix("update-")?.parse().ok()?;
+                complete(&e.path()).then(|| (n, e.path()))
+            })
+            .max_by_key(|(n, _)| *n)
+            .map(|(_, p)| p)
+    };
+    let latest = checkpoints.join("latest");
     match std::fs::read_to_string(&latest) {
         Ok(name) => {
-            let dir = path.join("checkpoints").join(name.trim());
-            if dir.join("checkpoint.json").is_file() {
+            let dir = checkpoints.join(name.trim());
+            if complete(&dir) {
                 Ok(dir)
             } else {
-                Err(CheckpointError::Corrupt {
+                newest().ok_or_else(|| CheckpointError::Corrupt {
                     path: latest.display().to_string(),
-                    message: format!("names {}, which holds no checkpoint.json", dir.display()),
+                    message: format!(
+                        "names {}, which holds no whole checkpoint, and no other update-* folder does",
+                        dir.display()
+                    ),
                 })
             }
         }
-        Err(_) if !path.exists() => Err(io_err(path, "no such folder")),
-        Err(_) => Err(CheckpointError::Foreign {
-            path: path.display().to_string(),
-            message: "neither a checkpoint (checkpoint.json) nor a run folder (checkpoints/latest)"
-                .into(),
-        }),
+        Err(_) => match newest() {
+            Some(dir) => Ok(dir),
+            None if !path.exists() => Err(io_err(path, "no such folder")),
+            None => Err(CheckpointError::Foreign {
+                path: path.display().to_string(),
+                message:
+                    "neither a checkpoint (checkpoint.json) nor a run folder (checkpoints/latest)"
+                        .into(),
+            }),
+        },
     }
 }
 
@@ -435,4 +467,35 @@ pub(crate) fn write_checkpoint_dir(
         std::fs::remove_dir_all(target).map_err(|e| io_err(target, e))?;
     }
     std::fs::rename(&tmp, target).map_err(|e| io_err(target, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn update(run: &Path, n: u64, whole: bool) -> PathBuf {
+        let dir = run.join("checkpoints").join(format!("update-{n:06}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("checkpoint.json"), "{}").unwrap();
+        if whole {
+            std::fs::write(dir.join("policy.safetensors"), "").unwrap();
+        }
+        dir
+    }
+
+    #[test]
+    fn without_a_good_latest_the_newest_whole_update_is_the_checkpoint() {
+        let run = tempfile::tempdir().unwrap();
+        let (old, new) = (update(run.path(), 10, true), update(run.path(), 20, true));
+        update(run.path(), 30, false); // cut off while written
+        let latest = run.path().join("checkpoints/latest");
+        std::fs::write(&latest, "update-000010").unwrap();
+        assert_eq!(resolve_checkpoint(run.path()).unwrap(), old);
+        std::fs::write(&latest, "update-000040").unwrap();
+        assert_eq!(resolve_checkpoint(run.path()).unwrap(), new);
+        std::fs::remove_file(&latest).unwrap();
+        assert_eq!(resolve_checkpoint(run.path()).unwrap(), new);
+        let empty = tempfile::tempdir().unwrap();
+        assert!(resolve_checkpoint(empty.path()).is_err());
+    }
 }

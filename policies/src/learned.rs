@@ -219,7 +219,15 @@ impl LearnedPolicy {
     /// Load a checkpoint folder, or a run folder (its latest checkpoint).
     pub fn load(path: &Path) -> Result<Self, CheckpointError> {
         let dir = resolve_checkpoint(path)?;
-        let meta = CheckpointMeta::load(&dir.join("checkpoint.json"))?;
+        let meta_path = dir.join("checkpoint.json");
+        let meta = CheckpointMeta::load(&meta_path)?;
+        // The JSON's own fields first, so their errors name the JSON.
+        meta.check()
+            .and_then(|_| meta.inputs().map(|_| ()))
+            .map_err(|message| CheckpointError::Corrupt {
+                path: meta_path.display().to_string(),
+                message,
+            })?;
         let weights_path = dir.join("policy.safetensors");
         let tensors = read_safetensors(&weights_path)?;
         Self::from_tensors(meta, &tensors, &weights_path)

@@ -1,7 +1,39 @@
 //! PNG plots (plotters): line charts and heat maps.
 
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
+
+/// A plot's drawing area: an RGB buffer in memory.
+type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+
+/// Draw a `w` × `h` plot with `draw` into memory, then write it as PNG
+/// through the one safe writer ([`cat_env::io::write_atomic`]): a pipe, a
+/// device or a folder at `path` is refused, and a reader never sees half a
+/// file.
+fn write_png(
+    path: &Path,
+    (w, h): (u32, u32),
+    draw: impl FnOnce(&Area) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let mut rgb = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        draw(&root).map_err(|e| anyhow::anyhow!("drawing the plot {}: {e}", path.display()))?;
+        root.present()
+            .map_err(|e| anyhow::anyhow!("drawing the plot {}: {e}", path.display()))?;
+    }
+    let mut png = Vec::new();
+    use image::ImageEncoder as _;
+    image::codecs::png::PngEncoder::new(&mut png).write_image(
+        &rgb,
+        w,
+        h,
+        image::ColorType::Rgb8,
+    )?;
+    cat_env::io::write_atomic(path, &png)?;
+    Ok(())
+}
 
 /// One line of a chart: label, points, and whether to draw markers only.
 pub struct Series<'a> {
@@ -104,11 +136,10 @@ pub fn line_chart(
     y_label: &str,
     series: &[Series],
 ) -> anyhow::Result<()> {
-    let draw = || -> anyhow::Result<()> {
-        let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    let draw = |root: &Area| -> anyhow::Result<()> {
         root.fill(&WHITE)?;
         let ((x0, x1), (y0, y1)) = bounds(series);
-        let mut chart = ChartBuilder::on(&root)
+        let mut chart = ChartBuilder::on(root)
             .caption(title, ("sans-serif", 24))
             .margin(15)
             .x_label_area_size(45)
@@ -150,7 +181,7 @@ pub fn line_chart(
         root.present()?;
         Ok(())
     };
-    draw().map_err(|e| anyhow::anyhow!("writing the plot {}: {e}", path.display()))
+    write_png(path, (900, 600), draw)
 }
 
 /// The corner of the chart whose box (the outer 45 % of the width, 35 % of
@@ -201,11 +232,10 @@ pub fn heat_map(
     ys: &[f64],
     values: &[Vec<f64>],
 ) -> anyhow::Result<()> {
-    let draw = || -> anyhow::Result<()> {
-        let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    let draw = |root: &Area| -> anyhow::Result<()> {
         root.fill(&WHITE)?;
         let (nx, ny) = (xs.len(), ys.len());
-        let mut chart = ChartBuilder::on(&root)
+        let mut chart = ChartBuilder::on(root)
             .caption(title, ("sans-serif", 24))
             .margin(15)
             .x_label_area_size(45)
@@ -245,14 +275,13 @@ pub fn heat_map(
         root.present()?;
         Ok(())
     };
-    draw().map_err(|e| anyhow::anyhow!("writing the plot {}: {e}", path.display()))
+    write_png(path, (900, 600), draw)
 }
 
 /// A column of line charts sharing the x axis, one per `(y_label, series)`, as PNG.
 pub fn panels(path: &Path, title: &str, x_label: &str, panels: &[Panel]) -> anyhow::Result<()> {
-    let draw = || -> anyhow::Result<()> {
-        let h = 220 * panels.len() as u32 + 60;
-        let root = BitMapBackend::new(path, (900, h)).into_drawing_area();
+    let h = 220 * panels.len() as u32 + 60;
+    let draw = |root: &Area| -> anyhow::Result<()> {
         root.fill(&WHITE)?;
         let root = root.titled(title, ("sans-serif", 24))?;
         let areas = root.split_evenly((panels.len(), 1));
@@ -316,7 +345,7 @@ pub fn panels(path: &Path, title: &str, x_label: &str, panels: &[Panel]) -> anyh
         root.present()?;
         Ok(())
     };
-    draw().map_err(|e| anyhow::anyhow!("writing the plot {}: {e}", path.display()))
+    write_png(path, (900, h), draw)
 }
 
 /// A histogram of `values` in `bins` equal bins, as PNG.
@@ -327,8 +356,7 @@ pub fn histogram(
     values: &[f64],
     bins: usize,
 ) -> anyhow::Result<()> {
-    let draw = || -> anyhow::Result<()> {
-        let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    let draw = |root: &Area| -> anyhow::Result<()> {
         root.fill(&WHITE)?;
         let lo = values.iter().copied().fold(f64::MAX, f64::min).min(0.0);
         let hi = values
@@ -342,7 +370,7 @@ pub fn histogram(
             counts[(((v - lo) / width) as usize).min(bins - 1)] += 1;
         }
         let top = counts.iter().copied().max().unwrap_or(1);
-        let mut chart = ChartBuilder::on(&root)
+        let mut chart = ChartBuilder::on(root)
             .caption(title, ("sans-serif", 24))
             .margin(15)
             .x_label_area_size(45)
@@ -362,7 +390,7 @@ pub fn histogram(
         root.present()?;
         Ok(())
     };
-    draw().map_err(|e| anyhow::anyhow!("writing the plot {}: {e}", path.display()))
+    write_png(path, (900, 600), draw)
 }
 
 /// The landing after touch-down: tilts, joint slips, ground force, kinetic energy.

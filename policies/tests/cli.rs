@@ -1,10 +1,10 @@
 //! `policies` refuses what would silently give a wrong result, and says what
 //! it assumes.
 
-use cat_env::{Preset, RobotModel, ACT_DIM, OBS_DIM};
-use cat_policies::checkpoint::{CheckpointMeta, CHECKPOINT_FORMAT};
-use cat_policies::mlp::{Dense, Mlp};
-use cat_policies::LearnedPolicy;
+mod common;
+
+use cat_env::Preset;
+use common::checkpoint;
 use std::path::Path;
 use std::process::Command;
 
@@ -17,45 +17,6 @@ fn policies(args: &[&str]) -> (bool, String) {
         o.status.success(),
         String::from_utf8_lossy(&o.stderr).into_owned(),
     )
-}
-
-/// A small policy, as `train` would write it for `preset`.
-fn checkpoint(dir: &Path, preset: Preset) {
-    let dense = |i: usize, o: usize| Dense {
-        weight: (0..i * o).map(|k| ((k % 5) as f32 - 2.0) * 0.05).collect(),
-        bias: vec![0.0; o],
-        inputs: i,
-        outputs: o,
-    };
-    let mlp = |out| Mlp {
-        layers: vec![dense(OBS_DIM, 4), dense(4, 4), dense(4, out)],
-    };
-    let meta = CheckpointMeta {
-        format: CHECKPOINT_FORMAT.into(),
-        obs_dim: OBS_DIM,
-        obs_names: vec![],
-        actor_inputs: vec![],
-        critic_inputs: vec![],
-        canonical_side: false,
-        act_dim: ACT_DIM,
-        hidden: vec![4, 4],
-        critic_hidden: vec![],
-        activation: "tanh".into(),
-        obs_mean: vec![0.0; OBS_DIM],
-        obs_var: vec![1.0; OBS_DIM],
-        obs_count: 1.0,
-        obs_clip: 10.0,
-        preset,
-        model: RobotModel::paper(),
-        control_hz: 50.0,
-        max_time_s: 1.5,
-        hyperparameters: serde_json::json!({}),
-        update: 1,
-        global_step: 1,
-        trainer_state: serde_json::json!({}),
-    };
-    let p = LearnedPolicy::new(meta, mlp(ACT_DIM), vec![-1.0; ACT_DIM], mlp(1)).unwrap();
-    p.save(dir, &[]).unwrap();
 }
 
 #[test]
@@ -138,7 +99,10 @@ fn what_would_fly_another_robot_or_schedule_than_asked_is_refused_or_said() {
 #[test]
 fn every_write_that_fails_names_its_path() {
     let (ok, err) = policies(&["eval", "--episodes", "2", "--histogram", "/dev/full"]);
-    assert!(!ok && err.contains("writing the plot /dev/full"), "{err}");
+    assert!(
+        !ok && err.contains("--histogram: /dev/full: not a regular file"),
+        "{err}"
+    );
     let (ok, err) = policies(&["eval", "--episodes", "2", "--csv", "/dev/full"]);
     assert!(
         !ok && err.contains("/dev/full: not a regular file"),

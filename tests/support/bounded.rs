@@ -7,8 +7,15 @@ use std::time::{Duration, Instant};
 
 /// Run the binary `bin` with `args` in the folder `cwd`; panics unless it
 /// ended within `limit`, without panicking, with success or an error that
-/// says so.
-pub fn run_bounded(bin: &str, args: &[String], cwd: &std::path::Path, limit: Duration) {
+/// says so; given `names`, the error must hold one of them (the flag at
+/// fault, or the value or path it was given).
+pub fn run_bounded(
+    bin: &str,
+    args: &[String],
+    cwd: &std::path::Path,
+    limit: Duration,
+    names: &[&str],
+) {
     let name = std::path::Path::new(bin)
         .file_stem()
         .map_or_else(|| bin.into(), |s| s.to_string_lossy());
@@ -40,6 +47,10 @@ pub fn run_bounded(bin: &str, args: &[String], cwd: &std::path::Path, limit: Dur
     assert!(
         status.success() || err.contains("error"),
         "{shown} failed without saying why: {err}"
+    );
+    assert!(
+        status.success() || names.is_empty() || names.iter().any(|n| err.contains(n)),
+        "{shown} failed without naming any of {names:?}: {err}"
     );
 }
 

@@ -1,7 +1,8 @@
 //! `policies animate`: one release of a policy, from release to rest, as a GIF.
 
 use crate::flags::{
-    bounded, episode_config, parse_policy, AfterTouchDown, Common, LandingFlags, PolicySpec,
+    bounded, episode_config, outputs_first, parse_policy, spec_file, AfterTouchDown, Common,
+    LandingFlags, PolicySpec,
 };
 use anyhow::Result;
 use cat_env::landing::{LandingConfig, LandingServos};
@@ -61,6 +62,13 @@ pub fn run(args: AnimateArgs) -> Result<()> {
         out,
         common,
     } = args;
+    outputs_first(
+        &[("out", Some(&out))],
+        &[
+            ("policy", spec_file(&spec.policy)),
+            ("model", common.model.as_deref()),
+        ],
+    )?;
     let landing = LandingFlags {
         after: landing,
         servos: landing_servos,

@@ -3,7 +3,8 @@
 //! landing.
 
 use crate::flags::{
-    episode_config, parse_policy, AfterTouchDown, Common, LandingFlags, PolicySpec,
+    episode_config, outputs_first, parse_policy, spec_file, AfterTouchDown, Common, LandingFlags,
+    PolicySpec,
 };
 use crate::output::{
     landing_stats_table, landing_table, print_json, stats_table, with_actor_inputs,
@@ -121,6 +122,17 @@ pub fn run(args: EvalArgs) -> Result<()> {
         landing_plot,
         common,
     } = args;
+    outputs_first(
+        &[
+            ("csv", csv.as_deref()),
+            ("histogram", histogram.as_deref()),
+            ("landing-plot", landing_plot.as_deref()),
+        ],
+        &[
+            ("policy", spec_file(&spec.policy)),
+            ("model", common.model.as_deref()),
+        ],
+    )?;
     anyhow::ensure!(
         (1..=MAX_EPISODES).contains(&episodes),
         "--episodes = {episodes} must be in [1, {MAX_EPISODES}]"

@@ -20,20 +20,21 @@ pub struct ExportArgs {
     /// Output file (written atomically).
     #[arg(long)]
     out: PathBuf,
-    /// Flash budget of the open-loop table arrays, bytes.
-    #[arg(long, default_value_t = 1024)]
-    flash_budget: usize,
-    /// Emit hobby-servo pulse widths too: pulse centre, µs (needs --pulse-us-per-rad-s).
+    /// With --format c: flash budget of the table's arrays, bytes (default 1024).
+    #[arg(long)]
+    flash_budget: Option<usize>,
+    /// With --format c: emit hobby-servo pulse widths too: pulse centre, µs (needs --pulse-us-per-rad-s).
     #[arg(long, requires = "pulse_us_per_rad_s")]
     pulse_center_us: Option<f64>,
-    /// Pulse width per rad/s of servo rate, µs.
+    /// With --format c: pulse width per rad/s of servo rate, µs.
     #[arg(long, requires = "pulse_center_us")]
     pulse_us_per_rad_s: Option<f64>,
-    /// Shortest and longest pulse, µs.
-    #[arg(long, default_value_t = 1000.0)]
-    pulse_min_us: f64,
-    #[arg(long, default_value_t = 2000.0)]
-    pulse_max_us: f64,
+    /// With the pulse flags: shortest pulse, µs (default 1000).
+    #[arg(long, requires = "pulse_center_us")]
+    pulse_min_us: Option<f64>,
+    /// With the pulse flags: longest pulse, µs (default 2000).
+    #[arg(long, requires = "pulse_center_us")]
+    pulse_max_us: Option<f64>,
     /// With --format c, csv or json: write the table of the policy's episode
     /// on the model's exact drop even though the policy was trained on
     /// randomised releases (flown open loop, it succeeds on that release only).
@@ -70,6 +71,38 @@ pub fn run(args: ExportArgs) -> Result<()> {
         open_loop,
     } = args;
     use cat_policies::export::*;
+    crate::flags::outputs_first(&[("out", Some(&out))], &[])?;
+    // Each flag means something for some formats only: refuse it elsewhere.
+    let table_format = matches!(
+        format,
+        ExportFormat::C | ExportFormat::Csv | ExportFormat::Json
+    );
+    let c_table_only = [
+        ("flash-budget", flash_budget.is_some()),
+        ("pulse-center-us", pulse_center_us.is_some()),
+        ("pulse-us-per-rad-s", pulse_us_per_rad_s.is_some()),
+        ("pulse-min-us", pulse_min_us.is_some()),
+        ("pulse-max-us", pulse_max_us.is_some()),
+    ];
+    for (flag, given) in c_table_only {
+        anyhow::ensure!(
+            !given || format == ExportFormat::C,
+            "--{flag} shapes the C table header (--format c): it means nothing with this --format"
+        );
+    }
+    anyhow::ensure!(
+        !open_loop || table_format,
+        "--open-loop asks for a table (--format c, csv or json): the closed-loop actor has no table"
+    );
+    let flash_budget = flash_budget.unwrap_or(1024);
+    anyhow::ensure!(
+        (64..=1 << 20).contains(&flash_budget),
+        "--flash-budget = {flash_budget} must be in [64, 1048576] bytes"
+    );
+    let (pulse_min_us, pulse_max_us) = (
+        pulse_min_us.unwrap_or(1000.0),
+        pulse_max_us.unwrap_or(2000.0),
+    );
     anyhow::ensure!(
         pulse_min_us > 0.0 && pulse_min_us < pulse_max_us && pulse_max_us <= 20_000.0,
         "--pulse-min-us = {pulse_min_us} and --pulse-max-us = {pulse_max_us} must satisfy 0 < min < max <= 20000 (a 50 Hz frame)"
@@ -80,16 +113,13 @@ pub fn run(args: ExportArgs) -> Result<()> {
             "--pulse-center-us = {c} must be within [--pulse-min-us, --pulse-max-us]"
         );
         anyhow::ensure!(
-            k.is_finite() && k != 0.0 && k.abs() <= 1e4,
-            "--pulse-us-per-rad-s = {k} must be finite, non-zero and at most 1e4 in size"
+            (1e-2..=1e4).contains(&k.abs()),
+            "--pulse-us-per-rad-s = {} must be in [1e-2, 1e4] in size (a servo that moves)",
+            cat_env::model::readable(k)
         );
     }
     let p = LearnedPolicy::load(&policy)
         .with_context(|| format!("loading the policy of {}", policy.display()))?;
-    let table_format = matches!(
-        format,
-        ExportFormat::C | ExportFormat::Csv | ExportFormat::Json
-    );
     anyhow::ensure!(
         !table_format || p.meta.preset == Preset::Paper || open_loop,
         "{} was trained on `{}` releases: its table (one episode, on the exact drop, flown open loop) does not do what the policy does; export the closed-loop actor with --format c-net or c-net-int8, or ask for that table with --open-loop",

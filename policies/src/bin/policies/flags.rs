@@ -7,7 +7,7 @@ use cat_env::{ActionMode, EnvConfig, Preset, Release, RobotModel, ServoTable};
 use cat_policies::checkpoint::CheckpointMeta;
 use cat_policies::{LearnedPolicy, PaperSchedule, Policy};
 use clap::{Args, ValueEnum};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Args, Clone)]
 pub struct Common {
@@ -19,18 +19,36 @@ pub struct Common {
     pub max_step: f64,
 }
 
+/// Refuse, before any work, outputs that cannot be written or that collide
+/// (`cat_env::io::check_outputs`): each pair is (the flag, its path, if given).
+pub fn outputs_first(
+    outputs: &[(&str, Option<&Path>)],
+    inputs: &[(&str, Option<&Path>)],
+) -> Result<()> {
+    fn given<'a>(l: &[(&'a str, Option<&'a Path>)]) -> Vec<(&'a str, &'a Path)> {
+        l.iter().filter_map(|&(f, p)| p.map(|p| (f, p))).collect()
+    }
+    cat_env::io::check_outputs(&given(outputs), &given(inputs))?;
+    Ok(())
+}
+
+/// The file a policy spec reads, if it is a table (`table:FILE.csv`).
+pub fn spec_file(spec: &str) -> Option<&Path> {
+    spec.strip_prefix("table:").map(Path::new)
+}
+
 /// Which policy to fly.
 #[derive(Args)]
 pub struct PolicySpec {
     /// `paper` (the paper's schedule for --beta, --leg-rate), `table:FILE.csv`, or a run folder of `train`.
     #[arg(long, default_value = "paper")]
     pub policy: String,
-    /// Swing angle β of the paper schedule, degrees.
-    #[arg(long, default_value_t = 60.0)]
-    pub beta: f64,
-    /// Leg joint rate ω_L of the paper schedule, rad/s.
-    #[arg(long, default_value_t = 8.0)]
-    pub leg_rate: f64,
+    /// Swing angle β of the paper schedule, degrees (default 60; only with `--policy paper`).
+    #[arg(long)]
+    pub beta: Option<f64>,
+    /// Leg joint rate ω_L of the paper schedule, rad/s (default 8; only with `--policy paper`).
+    #[arg(long)]
+    pub leg_rate: Option<f64>,
 }
 
 impl Common {
@@ -163,7 +181,19 @@ pub fn parse_policy(
         beta: beta_deg,
         leg_rate,
     } = spec;
-    let (spec, beta_deg, leg_rate) = (spec.as_str(), *beta_deg, *leg_rate);
+    let spec = spec.as_str();
+    if spec != "paper" {
+        for (flag, given) in [
+            ("beta", beta_deg.is_some()),
+            ("leg-rate", leg_rate.is_some()),
+        ] {
+            anyhow::ensure!(
+                !given,
+                "--{flag} shapes the paper's schedule: it means nothing with --policy {spec}"
+            );
+        }
+    }
+    let (beta_deg, leg_rate) = (beta_deg.unwrap_or(60.0), leg_rate.unwrap_or(8.0));
     let learned = |path: &std::path::Path| {
         LearnedPolicy::load(path).with_context(|| format!("loading the policy of {spec}"))
     };
@@ -183,10 +213,23 @@ pub fn parse_policy(
             (lo..=hi).contains(&beta_deg),
             "--beta = {beta_deg} must be in [{lo}, {hi}] degrees, the legs' swing range"
         );
-        PaperSchedule::paper(beta_deg.to_radians(), leg_rate).to_table()?
+        bounded("leg-rate", leg_rate, 0.0, 1e3)?;
+        let table = PaperSchedule::paper(beta_deg.to_radians(), leg_rate).to_table()?;
+        // Past a servo's limit, said in the flags' words: there is no file.
+        let past: Vec<&str> = table
+            .servos_past_limits(model)
+            .into_iter()
+            .map(|j| cat_env::ACT_NAMES[j])
+            .collect();
+        if !past.is_empty() {
+            eprintln!(
+                "warning: at --beta {beta_deg} --leg-rate {leg_rate} the paper's schedule commands past the rate limit of {}: held to it",
+                past.join("; ")
+            );
+        }
+        return Ok((Box::new(table), None));
     } else if let Some(file) = spec.strip_prefix("table:") {
-        ServoTable::load(std::path::Path::new(file))
-            .with_context(|| format!("reading servo table {file}"))?
+        ServoTable::load(std::path::Path::new(file))?
     } else if path.is_dir() {
         let p = learned(path)?;
         let meta = p.meta.clone();
@@ -195,7 +238,7 @@ pub fn parse_policy(
         bail!("unknown policy `{spec}`: use `paper`, `table:FILE.csv` or a run folder of `train`")
     };
     for line in table.assumptions(model) {
-        eprintln!("warning: {line}");
+        eprintln!("warning: {}: {line}", spec.trim_start_matches("table:"));
     }
     Ok((Box::new(table), None))
 }

@@ -2,7 +2,7 @@
 //! cheapest successful open-loop schedule, in the paper's family or as a
 //! whole table.
 
-use crate::flags::{bounded, Common, SearchArgs};
+use crate::flags::{bounded, outputs_first, Common, SearchArgs};
 use crate::output::print_found;
 use anyhow::Result;
 use cat_env::landing::LandingConfig;
@@ -32,7 +32,7 @@ pub struct TunePaperArgs {
 /// CMA-ES on the open-loop table itself (a row per 20 ms), from the best tune-paper schedule.
 #[derive(Args)]
 pub struct OptimizeArgs {
-    /// Total release evaluations (about 0.1 ms each; the default takes about 140 s on 2 cores).
+    /// Total release evaluations, each one flight of the table.
     #[arg(long, default_value_t = 800_000)]
     evals: usize,
     /// Polish this table only, instead of searching from nothing (restarts on smooth tables, then the polish).
@@ -71,6 +71,10 @@ pub fn tune_paper(args: TunePaperArgs) -> Result<()> {
         search,
         common,
     } = args;
+    outputs_first(
+        &[("out", search.out.as_deref())],
+        &[("model", common.model.as_deref())],
+    )?;
     anyhow::ensure!(
         (1..=1000).contains(&restarts) && (1..=10_000_000).contains(&evals),
         "--restarts = {restarts} must be in [1, 1000] and --evals = {evals} in [1, 10000000]"
@@ -117,6 +121,16 @@ pub fn optimize(args: OptimizeArgs) -> Result<()> {
         search,
         common,
     } = args;
+    outputs_first(
+        &[
+            ("out", search.out.as_deref()),
+            ("convergence", convergence.as_deref()),
+        ],
+        &[
+            ("start", start.as_deref()),
+            ("model", common.model.as_deref()),
+        ],
+    )?;
     anyhow::ensure!(
         (1..=10_000_000).contains(&evals),
         "--evals = {evals} must be in [1, 10000000]"
