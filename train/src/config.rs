@@ -283,6 +283,20 @@ impl Default for Curriculum {
     }
 }
 
+/// Flags that add up to more work than a run can mean.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct WorkError(pub String);
+
+/// Why a run's config was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RunConfigError {
+    #[error(transparent)]
+    Flag(#[from] ConfigError),
+    #[error(transparent)]
+    Work(#[from] WorkError),
+}
+
 /// A flag's value outside what it can mean.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("--{flag} = {value} must be {bound}")]
@@ -312,6 +326,22 @@ fn check<T: std::fmt::Display>(
 /// The most environments a run may have: a rollout of 1024 × 256 steps is
 /// already 262k steps a update.
 pub const MAX_ENVS: usize = 1024;
+
+/// The most steps one update may collect (environments × steps each): its
+/// rollout buffers take about 0.5 KB a step, so 0.5 GB at this bound.
+pub const MAX_ROLLOUT_STEPS: usize = 1 << 20;
+
+/// The most updates a run may plan: about 4000 updates of the robust recipe
+/// take ten minutes.
+pub const MAX_UPDATES: u64 = 1_000_000;
+
+/// The widest hidden layer: the orthogonal init of a 1024-wide layer takes
+/// about a second, and the work grows with the cube of the width.
+pub const MAX_HIDDEN: usize = 1024;
+
+/// The largest loss or reward weight: past it one update's gradients or
+/// returns overflow what f32 networks can learn from.
+pub const MAX_WEIGHT: f64 = 1e6;
 
 impl PpoConfig {
     /// Refuse values no run can mean, naming the flag.
@@ -368,26 +398,26 @@ impl PpoConfig {
         check(
             "ent-coef",
             self.ent_coef,
-            self.ent_coef >= 0.0 && self.ent_coef.is_finite(),
-            ">= 0 and finite",
+            (0.0..=MAX_WEIGHT).contains(&self.ent_coef),
+            "in [0, 1e6]",
         )?;
         check(
             "bound-coef",
             self.bound_coef,
-            self.bound_coef >= 0.0 && self.bound_coef.is_finite(),
-            ">= 0 and finite",
+            (0.0..=MAX_WEIGHT).contains(&self.bound_coef),
+            "in [0, 1e6]",
         )?;
         check(
             "vf-coef",
             self.vf_coef,
-            self.vf_coef >= 0.0 && self.vf_coef.is_finite(),
-            ">= 0 and finite",
+            (0.0..=MAX_WEIGHT).contains(&self.vf_coef),
+            "in [0, 1e6]",
         )?;
         check(
             "max-grad-norm",
             self.max_grad_norm,
-            finite_pos(self.max_grad_norm),
-            "> 0 and finite",
+            finite_pos(self.max_grad_norm) && self.max_grad_norm <= MAX_WEIGHT,
+            "in (0, 1e6]",
         )?;
         check(
             "target-kl",
@@ -404,11 +434,16 @@ impl PpoConfig {
         check(
             "hidden",
             self.hidden,
-            (1..=4096).contains(&self.hidden),
-            "in [1, 4096]",
+            (1..=MAX_HIDDEN).contains(&self.hidden),
+            "in [1, 1024]",
         )?;
         if let Some(w) = self.critic_hidden {
-            check("critic-hidden", w, (1..=4096).contains(&w), "in [1, 4096]")?;
+            check(
+                "critic-hidden",
+                w,
+                (1..=MAX_HIDDEN).contains(&w),
+                "in [1, 1024]",
+            )?;
         }
         check(
             "init-log-std",
@@ -419,8 +454,8 @@ impl PpoConfig {
         check(
             "obs-clip",
             self.obs_clip,
-            finite_pos(self.obs_clip),
-            "> 0 and finite",
+            finite_pos(self.obs_clip) && self.obs_clip <= MAX_WEIGHT,
+            "in (0, 1e6]",
         )?;
         check(
             "adam-eps",
@@ -525,7 +560,7 @@ pub struct RunConfig {
 
 impl RunConfig {
     /// Refuse a run no one can mean, naming the flag.
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self) -> Result<(), RunConfigError> {
         self.train.ppo.validate()?;
         self.train.curriculum.validate()?;
         check(
@@ -544,8 +579,8 @@ impl RunConfig {
         check(
             "precise-weight",
             r.precise,
-            r.precise >= 0.0 && r.precise.is_finite(),
-            ">= 0 and finite",
+            (0.0..=MAX_WEIGHT).contains(&r.precise),
+            "in [0, 1e6]",
         )?;
         check(
             "success-tilt",
@@ -556,15 +591,46 @@ impl RunConfig {
         check(
             "still-weight",
             r.still,
-            r.still >= 0.0 && r.still.is_finite(),
-            ">= 0 and finite",
+            (0.0..=MAX_WEIGHT).contains(&r.still),
+            "in [0, 1e6]",
         )?;
+        self.check_work()?;
         check(
             "precise-tolerance",
             r.precise_tolerance_deg,
             (0.0..=180.0).contains(&r.precise_tolerance_deg),
             "in [0, 180] degrees",
         )?;
+        Ok(())
+    }
+
+    /// Refuse a run whose flags add up to more work than any run can mean:
+    /// the steps of one update, the updates planned, the minibatches a
+    /// rollout can make. Each error gives the numbers and the limit.
+    pub fn check_work(&self) -> Result<(), WorkError> {
+        let ppo = &self.train.ppo;
+        let rollout = self.envs.saturating_mul(ppo.num_steps);
+        if rollout > MAX_ROLLOUT_STEPS {
+            return Err(WorkError(format!(
+                "--envs {} × --num-steps {} = {rollout} steps in one update, more than the {MAX_ROLLOUT_STEPS} \
+                 a rollout may hold (about 0.5 KB of buffers a step)",
+                self.envs, ppo.num_steps
+            )));
+        }
+        let updates = ppo.num_updates(self.envs);
+        if updates > MAX_UPDATES {
+            return Err(WorkError(format!(
+                "--total-steps {} in updates of {rollout} steps (--envs {} × --num-steps {}) is {updates} updates, \
+                 more than the {MAX_UPDATES} a run may plan",
+                ppo.total_steps, self.envs, ppo.num_steps
+            )));
+        }
+        if rollout < ppo.num_minibatches {
+            return Err(WorkError(format!(
+                "a rollout of {rollout} steps (--envs {} × --num-steps {}) cannot make --num-minibatches {} minibatches",
+                self.envs, ppo.num_steps, ppo.num_minibatches
+            )));
+        }
         Ok(())
     }
 
@@ -622,7 +688,7 @@ impl RunConfig {
         RunConfig {
             preset: Preset::Robust,
             // Some credit out to 30° of tilt, where most robust landings
-            // start, and a sharp term strong enough that a joule does not
+            // start, and a precise term strong enough that a joule does not
             // buy degrees of tilt. No still term: a still robot tilted in
             // roll falls anyway (docs/landing.md, The still touch-down).
             reward: RewardConfig {
@@ -704,5 +770,39 @@ mod tests {
         );
         std::fs::create_dir(&b).unwrap();
         assert_eq!(find_tables(&[a, b.clone()]).unwrap(), b);
+    }
+
+    #[test]
+    fn what_the_flags_add_up_to_is_bounded_before_a_run_starts() {
+        let run = |f: &dyn Fn(&mut RunConfig)| {
+            let mut r = RunConfig::paper();
+            f(&mut r);
+            r.validate().map_err(|e| e.to_string())
+        };
+        assert!(run(&|_| {}).is_ok());
+        let e = run(&|r| r.train.ppo.total_steps = u64::MAX).unwrap_err();
+        assert!(e.contains("--total-steps") && e.contains("1000000"), "{e}");
+        let e = run(&|r| {
+            r.envs = 1024;
+            r.train.ppo.num_steps = 100_000;
+            r.train.ppo.total_steps = 1;
+        })
+        .unwrap_err();
+        assert!(e.contains("--envs 1024 × --num-steps 100000"), "{e}");
+        let e = run(&|r| r.train.ppo.hidden = 4096).unwrap_err();
+        assert!(e.contains("--hidden"), "{e}");
+        type Set = fn(&mut RunConfig);
+        let cases: [(&str, Set); 6] = [
+            ("precise-weight", |r| r.reward.precise = 1e300),
+            ("still-weight", |r| r.reward.still = 1e300),
+            ("ent-coef", |r| r.train.ppo.ent_coef = 1e300),
+            ("bound-coef", |r| r.train.ppo.bound_coef = 1e300),
+            ("vf-coef", |r| r.train.ppo.vf_coef = 1e300),
+            ("learning-rate", |r| r.train.ppo.learning_rate = f64::NAN),
+        ];
+        for (flag, set) in cases {
+            let e = run(&set).unwrap_err();
+            assert!(e.contains(&format!("--{flag}")), "{flag}: {e}");
+        }
     }
 }

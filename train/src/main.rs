@@ -62,13 +62,13 @@ struct Cli {
     /// No progress bar (for logs).
     #[arg(long)]
     quiet: bool,
-    /// Tilt inside which the reward's sharp attitude term is full, degrees.
+    /// Tilt inside which the reward's precise attitude term is full, degrees.
     #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().precise_tolerance_deg)]
     precise_tolerance: f64,
-    /// Tilt scale of the reward's sharp attitude term, degrees.
+    /// Tilt scale of the reward's precise attitude term, degrees.
     #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().precise_scale_deg)]
     precise_scale: f64,
-    /// Weight of the reward's sharp attitude term.
+    /// Weight of the reward's precise attitude term.
     #[arg(long, default_value_t = cat_env::reward::RewardConfig::default().precise)]
     precise_weight: f64,
     /// Tilt bound of the reward's success bonus, degrees (the success that the
@@ -338,6 +338,28 @@ fn run(cli: Cli, run_cfg: RunConfig, given_total_steps: Option<u64>) -> Result<(
             (trainer, dir)
         }
     };
+    let fresh = cli.resume.is_none();
+    let result = train_and_report(&cli, &mut trainer, &dir);
+    if let Err(e) = result {
+        // A fresh run that failed before its first checkpoint leaves nothing
+        // to resume: its folder (created empty) goes, and the error says so.
+        if fresh && cat_policies::checkpoint::resolve_checkpoint(&dir.path).is_err() {
+            let path = dir.path.clone();
+            drop(dir);
+            if std::fs::remove_dir_all(&path).is_ok() {
+                return Err(e.context(format!(
+                    "{} held no checkpoint yet and was removed",
+                    path.display()
+                )));
+            }
+        }
+        return Err(e);
+    }
+    Ok(())
+}
+
+/// The training loop to the last update, then the final evaluation and report.
+fn train_and_report(cli: &Cli, trainer: &mut Trainer, dir: &RunDir) -> Result<()> {
     let total = trainer.num_updates();
     eprintln!(
         "training on `{}` with {} envs, {} updates of {} steps, into {}",
@@ -366,7 +388,7 @@ fn run(cli: Cli, run_cfg: RunConfig, given_total_steps: Option<u64>) -> Result<(
         let batch = (trainer.envs.num_envs() * trainer.cfg.ppo.num_steps) as f64;
         let sps = batch / t0.elapsed().as_secs_f64();
         let means = EpisodeMeans::of(&rollout);
-        log.update(&trainer, &means, &upd, sps)?;
+        log.update(trainer, &means, &upd, sps)?;
         bar.set_position(trainer.global_step);
         if means.count > 0 {
             bar.set_message(format!(
@@ -379,8 +401,8 @@ fn run(cli: Cli, run_cfg: RunConfig, given_total_steps: Option<u64>) -> Result<(
                 100.0 * means.success
             ));
         }
-        if trainer.update % cli.checkpoint_every == 0 || trainer.update == total {
-            save_checkpoint(&trainer, &dir.path)?;
+        if trainer.update.is_multiple_of(cli.checkpoint_every) || trainer.update == total {
+            save_checkpoint(trainer, &dir.path)?;
         }
     }
     bar.finish_and_clear();

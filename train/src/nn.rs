@@ -189,6 +189,17 @@ impl Net {
         self.mlp(&self.critic, obs)
     }
 
+    /// Whether every weight is finite.
+    pub fn is_finite(&self) -> Result<bool> {
+        for v in &self.vars {
+            let t = v.as_tensor().flatten_all()?.to_vec1::<f32>()?;
+            if !t.iter().all(|x| x.is_finite()) {
+                return Ok(false);
+            }
+        }
+        Ok(true)
+    }
+
     /// The Gaussian's log-std, one per action element.
     pub fn log_std(&self) -> &Tensor {
         self.vars[self.log_std].as_tensor()

@@ -1,7 +1,8 @@
 //! PPO with a clipped surrogate, for the cat robot, in one file.
 //!
 //! The model is CleanRL's `ppo_continuous_action.py`, and the file reads in
-//! its order: the trainer's state, the rollout, GAE, the learning phase.
+//! its order, one section each: the trainer's state, the rollout, reward
+//! scaling and GAE, the learning phase.
 //! * actor and critic MLPs (64-64 tanh; the critic may take its own width),
 //!   orthogonal init ([`crate::nn`]);
 //! * a diagonal Gaussian with a state-independent log-std;
@@ -35,10 +36,7 @@ use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 use serde::Serialize;
 
-/// ln(2π), for the Gaussian's log-density.
-fn log_2pi() -> f64 {
-    (2.0 * std::f64::consts::PI).ln()
-}
+// ---- The trainer's state ---------------------------------------------------
 
 /// Everything a trainer holds between updates (what a checkpoint saves).
 pub struct Trainer {
@@ -66,34 +64,6 @@ pub struct Trainer {
     pub learner: rayon::ThreadPool,
     /// The flights of the tables to imitate (`PpoConfig::imitate`).
     pub demos: Option<Demonstrations>,
-}
-
-/// One rollout, step-major: row `step × envs + env` of every buffer.
-pub struct RolloutBuffer {
-    pub envs: usize,
-    /// The actor's normalised inputs, rows × its input count.
-    pub actor_obs: Vec<f32>,
-    /// The critic's normalised inputs, rows × its input count.
-    pub critic_obs: Vec<f32>,
-    /// The raw observations (for the running normalisation), rows × OBS_DIM.
-    pub raw_obs: Vec<f32>,
-    /// Sampled (unclipped) actions, rows × ACT_DIM.
-    pub actions: Vec<f32>,
-    pub log_probs: Vec<f32>,
-    pub values: Vec<f32>,
-    /// Rewards as the environments gave them.
-    pub rewards: Vec<f64>,
-    /// V(final obs) of an episode truncated at this row, else 0.
-    pub truncation_values: Vec<f32>,
-    pub truncated: Vec<bool>,
-    /// The episode ended at this row (terminated or truncated).
-    pub dones: Vec<bool>,
-    /// V of each env's observation after the last step.
-    pub last_values: Vec<f32>,
-    /// Episodes that ended during the rollout, in env order.
-    pub episodes: Vec<EpisodeOutcome>,
-    /// Wall time of the rollout, s.
-    pub collect_s: f64,
 }
 
 /// What one update measured.
@@ -128,17 +98,6 @@ impl Trainer {
         anyhow::ensure!(threads >= 1, "--threads = 0 must be >= 1");
         let (cfg, n_envs) = (run.train.clone(), run.envs);
         let ppo = &cfg.ppo;
-        anyhow::ensure!(n_envs >= 1, "--envs must be at least 1");
-        anyhow::ensure!(
-            ppo.num_steps >= 1 && ppo.num_minibatches >= 1,
-            "num-steps and num-minibatches must be >= 1"
-        );
-        anyhow::ensure!(
-            n_envs * ppo.num_steps >= ppo.num_minibatches,
-            "a rollout of {} steps cannot make {} minibatches",
-            n_envs * ppo.num_steps,
-            ppo.num_minibatches
-        );
         let env_cfg = run.env_config();
         let mut rng = ChaCha8Rng::seed_from_u64(run.seed);
         let inputs = [
@@ -236,6 +195,12 @@ impl Trainer {
         let mut buf = self.collect(&now)?;
         let t_learn = std::time::Instant::now();
         let mut upd = self.learn(&buf)?;
+        anyhow::ensure!(
+            self.net.is_finite()?,
+            "update {} made the network's weights non-finite (NaN or inf): the loss weights or the \
+             learning rate are too large for this run; nothing of this update is saved",
+            self.update + 1
+        );
         upd.energy_weight = now.reward.energy_per_j;
         upd.collect_s = buf.collect_s;
         upd.learn_s = t_learn.elapsed().as_secs_f64();
@@ -267,7 +232,39 @@ impl Trainer {
         let c = &self.cfg.curriculum;
         c.env_config_at(&self.env_cfg, self.update, self.num_updates())
     }
+}
 
+// ---- The rollout -----------------------------------------------------------
+
+/// One rollout, step-major: row `step × envs + env` of every buffer.
+pub struct RolloutBuffer {
+    pub envs: usize,
+    /// The actor's normalised inputs, rows × its input count.
+    pub actor_obs: Vec<f32>,
+    /// The critic's normalised inputs, rows × its input count.
+    pub critic_obs: Vec<f32>,
+    /// The raw observations (for the running normalisation), rows × OBS_DIM.
+    pub raw_obs: Vec<f32>,
+    /// Sampled (unclipped) actions, rows × ACT_DIM.
+    pub actions: Vec<f32>,
+    pub log_probs: Vec<f32>,
+    pub values: Vec<f32>,
+    /// Rewards as the environments gave them.
+    pub rewards: Vec<f64>,
+    /// V(final obs) of an episode truncated at this row, else 0.
+    pub truncation_values: Vec<f32>,
+    pub truncated: Vec<bool>,
+    /// The episode ended at this row (terminated or truncated).
+    pub dones: Vec<bool>,
+    /// V of each env's observation after the last step.
+    pub last_values: Vec<f32>,
+    /// Episodes that ended during the rollout, in env order.
+    pub episodes: Vec<EpisodeOutcome>,
+    /// Wall time of the rollout, s.
+    pub collect_s: f64,
+}
+
+impl Trainer {
     /// Collect one rollout of `num_steps` steps in every environment of `now`.
     pub fn collect(&mut self, now: &EnvConfig) -> Result<RolloutBuffer> {
         self.envs.for_each_env(|_, env, _| {
@@ -332,7 +329,81 @@ impl Trainer {
         buf.collect_s = t_collect.elapsed().as_secs_f64();
         Ok(buf)
     }
+}
 
+/// One environment's step in a rollout.
+#[derive(Default)]
+struct EnvStep {
+    raw_obs: [f32; OBS_DIM],
+    actor_obs: Vec<f32>,
+    critic_obs: Vec<f32>,
+    action: [f32; ACT_DIM],
+    log_prob: f32,
+    value: f32,
+    reward: f64,
+    truncation_value: f32,
+    truncated: bool,
+    done: bool,
+}
+
+/// What one environment collected in a rollout.
+#[derive(Default)]
+struct EnvRollout {
+    steps: Vec<EnvStep>,
+    episodes: Vec<EpisodeOutcome>,
+    last_value: f32,
+}
+
+impl RolloutBuffer {
+    /// Rows in the rollout (steps × envs).
+    pub fn rows(&self) -> usize {
+        self.log_probs.len()
+    }
+
+    /// The environments' rollouts of `t_len` steps, step-major.
+    fn step_major(per_env: &[EnvRollout], t_len: usize) -> Self {
+        let n = per_env.len();
+        let rows = n * t_len;
+        let first = per_env.first().and_then(|e| e.steps.first());
+        let width = |f: fn(&EnvStep) -> usize| first.map_or(0, f);
+        let (na, nc) = (width(|s| s.actor_obs.len()), width(|s| s.critic_obs.len()));
+        let mut buf = RolloutBuffer {
+            envs: n,
+            actor_obs: Vec::with_capacity(rows * na),
+            critic_obs: Vec::with_capacity(rows * nc),
+            raw_obs: Vec::with_capacity(rows * OBS_DIM),
+            actions: Vec::with_capacity(rows * ACT_DIM),
+            log_probs: Vec::with_capacity(rows),
+            values: Vec::with_capacity(rows),
+            rewards: Vec::with_capacity(rows),
+            truncation_values: Vec::with_capacity(rows),
+            truncated: Vec::with_capacity(rows),
+            dones: Vec::with_capacity(rows),
+            last_values: per_env.iter().map(|e| e.last_value).collect(),
+            episodes: per_env.iter().flat_map(|e| e.episodes.clone()).collect(),
+            collect_s: 0.0,
+        };
+        for t in 0..t_len {
+            for s in per_env.iter().map(|e| &e.steps[t]) {
+                buf.actor_obs.extend_from_slice(&s.actor_obs);
+                buf.critic_obs.extend_from_slice(&s.critic_obs);
+                buf.raw_obs.extend_from_slice(&s.raw_obs);
+                buf.actions.extend_from_slice(&s.action);
+                buf.log_probs.push(s.log_prob);
+                buf.values.push(s.value);
+                buf.rewards.push(s.reward);
+                buf.truncation_values.push(s.truncation_value);
+                buf.truncated.push(s.truncated);
+                buf.dones.push(s.done);
+            }
+        }
+        buf
+    }
+}
+
+// ---- Reward scaling and GAE ------------------------------------------------
+
+impl Trainer {
     fn reward_scale(ret_rms: &RunningMeanStd) -> f64 {
         (ret_rms.var[0] + 1e-8).sqrt()
     }
@@ -359,7 +430,43 @@ impl Trainer {
         }
         out
     }
+}
 
+/// Generalised advantage estimation over a step-major rollout of
+/// `last_values.len()` environments. `dones[row]` ends the episode at that
+/// row (a truncation's bootstrap is already in its reward), and each env's
+/// last row bootstraps from `last_values`.
+pub fn gae(
+    rewards: &[f32],
+    values: &[f32],
+    dones: &[bool],
+    last_values: &[f32],
+    gamma: f32,
+    lambda: f32,
+) -> Vec<f32> {
+    let n = last_values.len();
+    let t_len = rewards.len() / n;
+    let mut adv = vec![0f32; rewards.len()];
+    let mut last_gae = vec![0f32; n];
+    for step in (0..t_len).rev() {
+        for i in 0..n {
+            let row = step * n + i;
+            let next_value = match step + 1 == t_len {
+                true => last_values[i],
+                false => values[row + n],
+            };
+            let not_done = if dones[row] { 0.0 } else { 1.0 };
+            let delta = rewards[row] + gamma * next_value * not_done - values[row];
+            last_gae[i] = delta + gamma * lambda * not_done * last_gae[i];
+            adv[row] = last_gae[i];
+        }
+    }
+    adv
+}
+
+// ---- The learning phase ----------------------------------------------------
+
+impl Trainer {
     /// The learning phase: epochs of shuffled minibatches over a rollout.
     pub fn learn(&mut self, buf: &RolloutBuffer) -> Result<UpdateStats> {
         let rewards = self.scale_rewards(buf);
@@ -527,36 +634,9 @@ fn shard_loss(
     })
 }
 
-/// Generalised advantage estimation over a step-major rollout of
-/// `last_values.len()` environments. `dones[row]` ends the episode at that
-/// row (a truncation's bootstrap is already in its reward), and each env's
-/// last row bootstraps from `last_values`.
-pub fn gae(
-    rewards: &[f32],
-    values: &[f32],
-    dones: &[bool],
-    last_values: &[f32],
-    gamma: f32,
-    lambda: f32,
-) -> Vec<f32> {
-    let n = last_values.len();
-    let t_len = rewards.len() / n;
-    let mut adv = vec![0f32; rewards.len()];
-    let mut last_gae = vec![0f32; n];
-    for step in (0..t_len).rev() {
-        for i in 0..n {
-            let row = step * n + i;
-            let next_value = match step + 1 == t_len {
-                true => last_values[i],
-                false => values[row + n],
-            };
-            let not_done = if dones[row] { 0.0 } else { 1.0 };
-            let delta = rewards[row] + gamma * next_value * not_done - values[row];
-            last_gae[i] = delta + gamma * lambda * not_done * last_gae[i];
-            adv[row] = last_gae[i];
-        }
-    }
-    adv
+/// ln(2π), for the Gaussian's log-density.
+fn log_2pi() -> f64 {
+    (2.0 * std::f64::consts::PI).ln()
 }
 
 /// Log-density of actions `a` (rows × ACT_DIM) under the diagonal Gaussian
@@ -656,76 +736,6 @@ impl Shard {
             returns: Tensor::from_vec(take(ret, 1), k, &dev)?,
             values: Tensor::from_vec(take(&buf.values, 1), k, &dev)?,
         })
-    }
-}
-
-/// One environment's step in a rollout.
-#[derive(Default)]
-struct EnvStep {
-    raw_obs: [f32; OBS_DIM],
-    actor_obs: Vec<f32>,
-    critic_obs: Vec<f32>,
-    action: [f32; ACT_DIM],
-    log_prob: f32,
-    value: f32,
-    reward: f64,
-    truncation_value: f32,
-    truncated: bool,
-    done: bool,
-}
-
-/// What one environment collected in a rollout.
-#[derive(Default)]
-struct EnvRollout {
-    steps: Vec<EnvStep>,
-    episodes: Vec<EpisodeOutcome>,
-    last_value: f32,
-}
-
-impl RolloutBuffer {
-    /// Rows in the rollout (steps × envs).
-    pub fn rows(&self) -> usize {
-        self.log_probs.len()
-    }
-
-    /// The environments' rollouts of `t_len` steps, step-major.
-    fn step_major(per_env: &[EnvRollout], t_len: usize) -> Self {
-        let n = per_env.len();
-        let rows = n * t_len;
-        let first = per_env.first().and_then(|e| e.steps.first());
-        let width = |f: fn(&EnvStep) -> usize| first.map_or(0, f);
-        let (na, nc) = (width(|s| s.actor_obs.len()), width(|s| s.critic_obs.len()));
-        let mut buf = RolloutBuffer {
-            envs: n,
-            actor_obs: Vec::with_capacity(rows * na),
-            critic_obs: Vec::with_capacity(rows * nc),
-            raw_obs: Vec::with_capacity(rows * OBS_DIM),
-            actions: Vec::with_capacity(rows * ACT_DIM),
-            log_probs: Vec::with_capacity(rows),
-            values: Vec::with_capacity(rows),
-            rewards: Vec::with_capacity(rows),
-            truncation_values: Vec::with_capacity(rows),
-            truncated: Vec::with_capacity(rows),
-            dones: Vec::with_capacity(rows),
-            last_values: per_env.iter().map(|e| e.last_value).collect(),
-            episodes: per_env.iter().flat_map(|e| e.episodes.clone()).collect(),
-            collect_s: 0.0,
-        };
-        for t in 0..t_len {
-            for s in per_env.iter().map(|e| &e.steps[t]) {
-                buf.actor_obs.extend_from_slice(&s.actor_obs);
-                buf.critic_obs.extend_from_slice(&s.critic_obs);
-                buf.raw_obs.extend_from_slice(&s.raw_obs);
-                buf.actions.extend_from_slice(&s.action);
-                buf.log_probs.push(s.log_prob);
-                buf.values.push(s.value);
-                buf.rewards.push(s.reward);
-                buf.truncation_values.push(s.truncation_value);
-                buf.truncated.push(s.truncated);
-                buf.dones.push(s.done);
-            }
-        }
-        buf
     }
 }
 

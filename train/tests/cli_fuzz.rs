@@ -28,14 +28,17 @@ fn ends_with_a_result_or_an_error(extra: &[String], flag: &str, v: &str, out: &s
             .map(String::from)
             .collect();
     args.extend_from_slice(extra);
-    args.extend([format!("--{flag}"), v.into(), "--out".into()]);
+    // `--flag=v`: a value such as `-inf` is the flag's, not a short flag.
+    args.extend([format!("--{flag}={v}"), "--out".into()]);
     args.push(out.display().to_string());
     let cwd = out.parent().unwrap();
+    let named = format!("--{flag}");
     bounded::run_bounded(
         env!("CARGO_BIN_EXE_train"),
         &args,
         cwd,
         Duration::from_secs(30),
+        &[&named, v],
     );
 }
 

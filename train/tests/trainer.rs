@@ -200,7 +200,7 @@ fn resuming_from_a_folder_without_a_checkpoint_is_refused() {
     )
     .unwrap();
     let err = format!("{:#}", resume(&held, 1, None).err().unwrap());
-    assert!(err.contains("holds no checkpoint.json"), "{err}");
+    assert!(err.contains("holds no whole checkpoint"), "{err}");
 }
 
 /// The mean action of a fresh trainer's actor, averaged over the states of a
