@@ -17,7 +17,8 @@ Both take the same arguments:
   the robot from a fixed camera, a 600 × 480 × 3 uint8 image (height × width × RGB) (the renderer
   of ``policies animate``).
 
-Observations are the 28 float32 values of ``catrobot.OBS_NAMES``, each
+Observations are the 32 float32 values of ``catrobot.OBS_NAMES`` (19
+``[sensor]``, then 8 ``[privileged]``, then 5 ``[estimate]``), each
 tagged: ``[sensor]`` (the robot's own sensors), ``[privileged]`` (exact
 simulation state) or ``[estimate]`` (computed by the robot's firmware from its
 sensors). In the ``robust`` preset the sensors carry their errors (gyro noise
@@ -78,11 +79,41 @@ def _as_actions(action: Any, shape: tuple[int, ...]) -> np.ndarray:
         raise ValueError(f"action must be a float array, got dtype {a.dtype}")
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {a.shape}")
-    return np.ascontiguousarray(a, dtype=np.float32)
+    # Aligned and C-contiguous, copied when it is not; the engine copies it
+    # again before it releases the GIL.
+    return np.require(a, dtype=np.float32, requirements=["C", "A"])
 
 
 def _new_seed(np_random: np.random.Generator) -> int:
     return int(np_random.integers(0, 2**63 - 1))
+
+
+def _seed(seed: Any, what: str = "seed") -> int | None:
+    """A seed as Gymnasium means it: None, or a whole number (Python's or
+    numpy's) in [0, 2**64). Anything else is refused by name, never cut or
+    rounded into another seed."""
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"{what} must be None or a whole number, got {seed!r}")
+    seed = int(seed)
+    if not 0 <= seed < 2**64:
+        raise ValueError(f"{what} must be in [0, 2**64), got {seed}")
+    return seed
+
+
+_NOT_PICKLED = (
+    "cannot be pickled or copied: its state (the flight mid-episode, the random "
+    "streams) lives in Rust. Make a new one with the same arguments and reset it "
+    "with the same seed: the same seed gives the same episode."
+)
+
+
+def _check_open(env: Any) -> None:
+    if env._env is None:
+        raise gymnasium.error.ClosedEnvironmentError(
+            f"{type(env).__name__} is closed: make a new one"
+        )
 
 
 class CatRobotEnv(gymnasium.Env):
@@ -107,22 +138,35 @@ class CatRobotEnv(gymnasium.Env):
         self._seeded = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        _check_open(self)
+        seed = _seed(seed)
         super().reset(seed=seed)
         if options:
             raise ValueError(f"reset takes no options, got {sorted(options)}")
         if seed is None and not self._seeded:
             seed = _new_seed(self.np_random)
         self._seeded = True
-        return self._env.reset(None if seed is None else int(seed) % 2**64)
+        return self._env.reset(seed)
 
     def step(self, action):
+        _check_open(self)
+        if not self._seeded:
+            raise gymnasium.error.ResetNeeded("step() before the first reset(): call reset() first")
         return self._env.step(_as_actions(action, self.action_space.shape))
 
     def render(self):
         """The robot now (``render_mode="rgb_array"``), else None."""
+        _check_open(self)
         if self.render_mode == "rgb_array":
             return self._env.render()
         return None
+
+    def close(self):
+        """Free the engine; any later call but ``close`` raises ``ClosedEnvironmentError``."""
+        self._env = None
+
+    def __reduce_ex__(self, protocol):
+        raise TypeError(f"CatRobotEnv {_NOT_PICKLED}")
 
 
 class CatRobotVectorEnv(VectorEnv):
@@ -169,23 +213,32 @@ class CatRobotVectorEnv(VectorEnv):
         self._seeded = False
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
-        super().reset(seed=seed if isinstance(seed, (int, np.integer)) else None)
+        _check_open(self)
+        if isinstance(seed, (list, tuple)):
+            if len(seed) != self.num_envs:
+                raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seed)}")
+            seed = [_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
+            super().reset(seed=None)
+        else:
+            seed = _seed(seed)
+            super().reset(seed=seed)
         if options:
             raise ValueError(f"reset takes no options, got {sorted(options)}")
         if seed is None and not self._seeded:
             seed = _new_seed(self.np_random)
-        if isinstance(seed, (int, np.integer)):
-            seed = [int(seed) + i for i in range(self.num_envs)]
-        if seed is not None:
-            if len(seed) != self.num_envs:
-                raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seed)}")
-            if any(s is None for s in seed):
-                seed = [_new_seed(self.np_random) if s is None else s for s in seed]
-            seed = [int(s) % 2**64 for s in seed]
+        if isinstance(seed, int):
+            if seed + self.num_envs > 2**64:
+                raise ValueError(f"seed: env i takes seed + i, which passes 2**64 from {seed}")
+            seed = [seed + i for i in range(self.num_envs)]
+        if seed is not None and any(s is None for s in seed):
+            seed = [_new_seed(self.np_random) if s is None else s for s in seed]
         self._seeded = True
         return self._env.reset(seed), {}
 
     def step(self, actions):
+        _check_open(self)
+        if not self._seeded:
+            raise gymnasium.error.ResetNeeded("step() before the first reset(): call reset() first")
         actions = _as_actions(actions, self.action_space.shape)
         obs, rewards, terminated, truncated, ended, final_obs, final_infos = self._env.step(
             actions
@@ -197,6 +250,16 @@ class CatRobotVectorEnv(VectorEnv):
 
     def render(self):
         """Every env's robot now (``render_mode="rgb_array"``), else None."""
+        _check_open(self)
         if self.render_mode == "rgb_array":
             return tuple(self._env.render(i) for i in range(self.num_envs))
         return None
+
+    def close(self, **kwargs):
+        """Free the engine and its threads; any later call but ``close``
+        raises ``ClosedEnvironmentError``."""
+        self._env = None
+        self.closed = True
+
+    def __reduce_ex__(self, protocol):
+        raise TypeError(f"CatRobotVectorEnv {_NOT_PICKLED}")

@@ -22,7 +22,27 @@ use numpy::{
 };
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
+use pyo3::types::{PyBool, PyDict, PyFloat, PyString};
+
+/// The most environments one `VecEnv` may hold.
+const MAX_ENVS: usize = 65_536;
+/// The most threads one `VecEnv` may start.
+const MAX_THREADS: usize = 256;
+
+/// `action`'s values, copied while the GIL is held: no other Python thread
+/// can change them while Rust steps. A misaligned or non-contiguous array
+/// is refused (the Python classes pass an aligned, C-contiguous copy).
+fn copied<D: numpy::ndarray::Dimension>(
+    action: &numpy::PyReadonlyArray<'_, f32, D>,
+) -> PyResult<Vec<f32>> {
+    let aligned = (action.data() as usize).is_multiple_of(std::mem::align_of::<f32>());
+    if !aligned || !action.is_c_contiguous() {
+        return Err(PyValueError::new_err(
+            "actions must be an aligned, C-contiguous float32 array",
+        ));
+    }
+    Ok(action.as_slice()?.to_vec())
+}
 
 /// A Rust error as a Python exception: the caller's mistakes (an action, a
 /// config) are `ValueError`s, anything else a `RuntimeError`.
@@ -31,7 +51,8 @@ fn to_py(e: EnvError) -> PyErr {
         EnvError::NonFiniteAction { .. }
         | EnvError::Config(_)
         | EnvError::Randomization(_)
-        | EnvError::EpisodeOver => PyValueError::new_err(e.to_string()),
+        | EnvError::EpisodeOver
+        | EnvError::NotReset => PyValueError::new_err(e.to_string()),
         _ => PyRuntimeError::new_err(e.to_string()),
     }
 }
@@ -80,20 +101,19 @@ where
                 }
                 serde_json::Value::String(v.extract()?)
             }
+            // Python and numpy numbers alike (`__index__`, `__float__`).
             serde_json::Value::Number(n) if n.is_u64() && !n.is_f64() => {
-                if v.is_instance_of::<PyBool>() || !v.is_instance_of::<PyInt>() {
+                if v.is_instance_of::<PyBool>() || v.is_instance_of::<PyFloat>() {
                     return Err(bad("a whole number"));
                 }
                 let x: u64 = v.extract().map_err(|_| bad("a whole number ≥ 0"))?;
                 serde_json::Value::from(x)
             }
             serde_json::Value::Number(_) => {
-                if v.is_instance_of::<PyBool>()
-                    || !(v.is_instance_of::<PyFloat>() || v.is_instance_of::<PyInt>())
-                {
+                if v.is_instance_of::<PyBool>() || v.is_instance_of::<PyString>() {
                     return Err(bad("a number"));
                 }
-                let x: f64 = v.extract()?;
+                let x: f64 = v.extract().map_err(|_| bad("a number"))?;
                 match serde_json::Number::from_f64(x) {
                     Some(n) => serde_json::Value::Number(n),
                     None => return Err(bad("a finite number")),
@@ -274,8 +294,7 @@ impl Env {
         py: Python<'py>,
         action: PyReadonlyArray1<'py, f32>,
     ) -> PyResult<StepOut<'py>> {
-        let a: [f32; ACT_DIM] = action
-            .as_slice()?
+        let a: [f32; ACT_DIM] = copied(&action)?
             .try_into()
             .map_err(|_| PyValueError::new_err(format!("action must have shape ({ACT_DIM},)")))?;
         let s = self.env.step(&a).map_err(to_py)?;
@@ -312,11 +331,15 @@ impl VecEnv {
         use_landing: bool,
         threads: Option<usize>,
     ) -> PyResult<Self> {
-        if num_envs == 0 {
-            return Err(PyValueError::new_err("num_envs must be ≥ 1, got 0"));
+        if !(1..=MAX_ENVS).contains(&num_envs) {
+            return Err(PyValueError::new_err(format!(
+                "num_envs must be in [1, {MAX_ENVS}], got {num_envs}"
+            )));
         }
-        if threads == Some(0) {
-            return Err(PyValueError::new_err("threads must be ≥ 1, got 0"));
+        if let Some(t) = threads.filter(|t| !(1..=MAX_THREADS).contains(t)) {
+            return Err(PyValueError::new_err(format!(
+                "threads must be in [1, {MAX_THREADS}], got {t}"
+            )));
         }
         let cfg = env_config(preset, action_mode, reward, landing, use_landing)?;
         let threads = threads.unwrap_or_else(|| {
@@ -380,9 +403,9 @@ impl VecEnv {
                 actions.shape()
             )));
         }
-        let a = actions.as_slice()?;
+        let a = copied(&actions)?;
         let inner = &mut self.inner;
-        py.detach(|| inner.step(a)).map_err(to_py)?;
+        py.detach(|| inner.step(&a)).map_err(to_py)?;
         let v = &self.inner;
         let ended: Vec<usize> = (0..n)
             .filter(|&i| v.terminated[i] || v.truncated[i])

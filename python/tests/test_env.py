@@ -176,7 +176,7 @@ def test_bad_actions_in_the_vector_env():
         ({"reward": {"success": "big"}}, r"reward\[\"success\"\] must be a number"),
         ({"landing": {"substeps": 2.5}}, r"landing\[\"substeps\"\] must be a whole number"),
         ({"landing": {"servos": "limp"}}, "landing"),
-        ({"landing": {"stall_torque_nm": -1.0}}, "stall torque must be > 0"),
+        ({"landing": {"stall_torque_nm": -1.0}}, r"stall_torque_nm = -1 must be in \(0, 1000\]"),
         ({"landing": "yes"}, "landing must be"),
         ({"render_mode": "human"}, "render_mode"),
         ({"render_mode": "rgb"}, "render_mode"),
