@@ -13,7 +13,9 @@ use cat_policies::paper::PaperSchedule;
 use std::path::Path;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("the workspace");
     let stall: f64 = match std::env::args().nth(1) {
         Some(a) => a.parse()?,
         None => LandingConfig::default().stall_torque_nm,

@@ -10,6 +10,7 @@
 //! `cargo run --release -p studies --bin robust_frontier`
 
 use anyhow::{Context, Result};
+use cat_policies::oracle::load_tables;
 use cat_policies::plot::{line_chart, Series};
 use std::path::Path;
 
@@ -95,7 +96,10 @@ const GROUPS: [(&str, &str); 9] = [
 ];
 
 fn main() -> Result<()> {
-    let top = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let top = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("the workspace")
+        .to_path_buf();
     let ppo = top.join("studies/robust_ppo_alone");
     let ppo_recipe = points(&ppo.join("seeds"), |_| true)?;
     let oracle = {
@@ -122,20 +126,14 @@ fn main() -> Result<()> {
     // The oracle that flies its tables the release's latency late, from the
     // committed policy, tilts within 5° (docs/imitation.md).
     let late_oracle = {
-        let dir = top.join("results/robust_oracle_tables");
-        let (mut n, mut wins, mut e) = (0usize, 0usize, 0.0);
-        for entry in std::fs::read_dir(&dir)? {
-            let path = entry?.path();
-            if path.extension().is_some_and(|x| x == "json") {
-                let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path)?)?;
-                n += 1;
-                if v["success"].as_bool() == Some(true) {
-                    wins += 1;
-                    e += v["energy_j"].as_f64().context("no energy_j")?;
-                }
-            }
-        }
-        vec![(e / wins as f64, 100.0 * wins as f64 / n as f64)]
+        let kept = load_tables(&top.join("results/robust_oracle_tables"))?;
+        let wins: Vec<f64> = kept
+            .iter()
+            .filter(|k| k.row.success)
+            .map(|k| k.row.energy_j)
+            .collect();
+        let e = wins.iter().sum::<f64>() / wins.len() as f64;
+        vec![(e, 100.0 * wins.len() as f64 / kept.len() as f64)]
     };
     let mut runs = vec![series(
         "the recipe: imitating the oracle's tables, 16M steps, energy to 4/J, seeds 1-5",
