@@ -25,6 +25,7 @@
 //! * [`vec_env`]: [`VecEnv`], N environments stepped in parallel.
 
 pub mod cat_env;
+pub mod description;
 mod draw;
 pub mod dynamics;
 pub mod flight;

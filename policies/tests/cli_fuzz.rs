@@ -237,6 +237,20 @@ fn every_output_path_kind_is_refused_before_work_by_name() {
             ],
             vec!["out"],
         ),
+        (
+            vec![
+                "export".into(),
+                "--policy".into(),
+                s(&ck),
+                "--format".into(),
+                "c-net".into(),
+            ],
+            vec!["out"],
+        ),
+        (
+            vec!["export-model".into(), "--format".into(), "mjcf".into()],
+            vec!["out"],
+        ),
     ];
     for (base, flags) in &commands {
         for flag in flags {

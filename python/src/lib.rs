@@ -450,8 +450,40 @@ fn obs_array<'py>(py: Python<'py>, flat: &[f32]) -> PyResult<Bound<'py, PyArray2
     PyArray1::from_slice(py, flat).reshape([flat.len() / OBS_DIM, OBS_DIM])
 }
 
+/// The robot as MJCF text (`cat_env::description::mjcf`): the paper robot,
+/// its yokes at `yoke_mass_kg` each (the landing's 52 g by default).
+#[pyfunction]
+#[pyo3(signature = (yoke_mass_kg = None))]
+fn mjcf(yoke_mass_kg: Option<f64>) -> PyResult<String> {
+    let mut cfg = cat_env::description::DescriptionConfig::default();
+    if let Some(y) = yoke_mass_kg {
+        cfg.yoke_mass_kg = y;
+    }
+    let provenance = format!(
+        "written by the catrobot Python package {} (cat_env::description::mjcf), the robot of docs/model.md",
+        env!("CARGO_PKG_VERSION")
+    );
+    cat_env::description::mjcf(&RobotModel::paper(), &cfg, &provenance)
+        .map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
+/// The paper robot's total mass (kg), centre of mass (m, 3) and inertia
+/// about it (kg m², 3 × 3) at shape `q` (q2, q3, q5, q7, q9, rad), in the
+/// front torso's frame, the yokes at `yoke_mass_kg` each at the waist.
+#[pyfunction]
+fn mass_properties(q: [f64; 5], yoke_mass_kg: f64) -> (f64, Vec<f64>, Vec<Vec<f64>>) {
+    let (m, com, inertia) =
+        cat_env::description::mass_properties(&RobotModel::paper(), q, yoke_mass_kg);
+    let rows = (0..3)
+        .map(|i| (0..3).map(|j| inertia[(i, j)]).collect())
+        .collect();
+    (m, com.iter().copied().collect(), rows)
+}
+
 #[pymodule]
 fn _catrobot(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(mjcf, m)?)?;
+    m.add_function(wrap_pyfunction!(mass_properties, m)?)?;
     m.add_class::<Env>()?;
     m.add_class::<VecEnv>()?;
     m.add("OBS_NAMES", OBS_NAMES.to_vec())?;

@@ -153,3 +153,64 @@ pub fn run(args: ExportArgs) -> Result<()> {
     eprintln!("wrote {}", out.display());
     Ok(())
 }
+
+/// The robot description formats of `export-model`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ModelFormat {
+    /// MuJoCo's MJCF.
+    Mjcf,
+}
+
+/// Write the robot as a description other engines load (docs/export.md).
+#[derive(Args)]
+pub struct ModelArgs {
+    /// What to write.
+    #[arg(long, value_enum)]
+    format: ModelFormat,
+    /// Output file (written atomically).
+    #[arg(long)]
+    out: PathBuf,
+    /// Robot model TOML (default: the paper robot of docs/model.md).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Each waist yoke's mass at the waist point, kg (default: the landing's
+    /// 52 g servo housing; the flight's yokes are massless, and 1e-7 stands
+    /// for them in an engine that needs mass).
+    #[arg(long)]
+    yoke_mass_kg: Option<f64>,
+}
+
+/// Write the description `args` asks for.
+pub fn run_model(args: ModelArgs) -> Result<()> {
+    crate::flags::outputs_first(
+        &[("out", Some(&args.out))],
+        &[("model", args.model.as_deref())],
+    )?;
+    let model = match &args.model {
+        Some(p) => cat_env::RobotModel::load(p)
+            .with_context(|| format!("loading robot model {}", p.display()))?,
+        None => cat_env::RobotModel::paper(),
+    };
+    let mut cfg = cat_env::description::DescriptionConfig::default();
+    if let Some(y) = args.yoke_mass_kg {
+        cfg.yoke_mass_kg = y;
+    }
+    let from = args
+        .model
+        .as_ref()
+        .map_or("the paper robot".to_string(), |p| p.display().to_string());
+    let provenance = format!(
+        "written by `{}` (catrobot {}, commit {}) from {from}",
+        std::env::args().collect::<Vec<_>>().join(" "),
+        env!("CARGO_PKG_VERSION"),
+        cat_policies::COMMIT
+    );
+    let text = match args.format {
+        ModelFormat::Mjcf => cat_env::description::mjcf(&model, &cfg, &provenance)
+            .map_err(|e| anyhow::anyhow!("--yoke-mass-kg or --model: {e}"))?,
+    };
+    cat_env::io::write_atomic(&args.out, text.as_bytes())
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    eprintln!("wrote {}", args.out.display());
+    Ok(())
+}

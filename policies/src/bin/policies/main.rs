@@ -49,6 +49,7 @@ enum Command {
     #[command(allow_negative_numbers = true)]
     Optimize(search::OptimizeArgs),
     Oracle(oracle::OracleArgs),
+    ExportModel(export::ModelArgs),
 }
 
 fn main() {
@@ -73,5 +74,6 @@ fn run(cli: Cli) -> Result<()> {
         Command::TunePaper(args) => search::tune_paper(args),
         Command::Optimize(args) => search::optimize(args),
         Command::Oracle(args) => oracle::run(args),
+        Command::ExportModel(args) => export::run_model(args),
     }
 }

@@ -1,0 +1,328 @@
+//! The robot as a description other engines load: MJCF (MuJoCo).
+//!
+//! The kinematic tree is rooted at the front torso half F (a free joint),
+//! with every frame, axis and sign of `docs/model.md`:
+//! F → fore legs Lf (q2); F → front yoke Yf (q5) → back yoke Yb (q7) →
+//! back torso B (q9) → hind legs Lb (q3). Each body's frame is the
+//! contract's body frame, its origin at the contract's point (O for the
+//! torso halves and yokes, the shoulder and hip for the legs), and each
+//! body carries its exact mass, centre of mass and inertia as an
+//! `<inertial>`, so the engine computes nothing from the geoms.
+//!
+//! Written by hand, as text: the format is a few dozen elements, and no
+//! well-kept Rust crate writes MJCF.
+
+use crate::landing::LandingConfig;
+use crate::model::{ModelError, RobotModel};
+use std::fmt::Write as _;
+
+/// What the description holds beyond the robot itself.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DescriptionConfig {
+    /// Mass of each waist yoke at O, kg: the landing's servo housings
+    /// (`LandingConfig::yoke_mass_kg`, 52 g). The flight's yokes are
+    /// massless; an engine needs some mass, and the contract allows 1e-7 kg.
+    pub yoke_mass_kg: f64,
+    /// The servos' stall torque at the servo shaft, N m, and their PD gains
+    /// at the joint (the landing's).
+    pub stall_torque_nm: f64,
+    pub stiffness_nm_per_rad: f64,
+    pub damping_nms_per_rad: f64,
+    /// The ground's friction.
+    pub friction: f64,
+    /// Where the robot's front half starts, m above the ground.
+    pub height_m: f64,
+}
+
+impl Default for DescriptionConfig {
+    fn default() -> Self {
+        let l = LandingConfig::default();
+        DescriptionConfig {
+            yoke_mass_kg: l.yoke_mass_kg,
+            stall_torque_nm: l.stall_torque_nm,
+            stiffness_nm_per_rad: l.stiffness_nm_per_rad,
+            damping_nms_per_rad: l.damping_nms_per_rad,
+            friction: l.friction,
+            height_m: 2.0,
+        }
+    }
+}
+
+/// The yokes' isotropic inertia about O: a 1 cm radius of gyration, as the
+/// rapier robot gives them.
+pub fn yoke_inertia(yoke_mass_kg: f64) -> f64 {
+    yoke_mass_kg * 1e-4
+}
+
+/// Numbers in full precision (shortest round trip), so the engine reads the
+/// model's own values.
+fn n(x: f64) -> String {
+    format!("{x:?}")
+}
+
+/// `model` as MJCF, with `provenance` (which code and model wrote it) in a
+/// comment at the top. Refused by name: a model outside its bounds, and a
+/// yoke mass or servo setting the formats cannot carry.
+pub fn mjcf(
+    model: &RobotModel,
+    cfg: &DescriptionConfig,
+    provenance: &str,
+) -> Result<String, ModelError> {
+    model.validate()?;
+    let positive = |field: &'static str, v: f64, max: f64| {
+        if v > 0.0 && v <= max {
+            Ok(())
+        } else {
+            Err(ModelError::NotPositive {
+                field,
+                value: v,
+                max,
+            })
+        }
+    };
+    positive("yoke_mass_kg", cfg.yoke_mass_kg, 10.0)?;
+    positive("stall_torque_nm", cfg.stall_torque_nm, 1e3)?;
+    positive("stiffness_nm_per_rad", cfg.stiffness_nm_per_rad, 1e6)?;
+    positive("damping_nms_per_rad", cfg.damping_nms_per_rad, 1e4)?;
+    positive("height_m", cfg.height_m, 100.0)?;
+    if !(0.0..=10.0).contains(&cfg.friction) {
+        return Err(ModelError::OutOfRange {
+            field: "friction",
+            value: cfg.friction,
+            min: 0.0,
+            max: 10.0,
+        });
+    }
+    let mp = crate::dynamics::MassProperties::new(model);
+    let (hh, rr) = (mp.torso_length, mp.torso_radius);
+    let (r, h) = (mp.leg_radius, mp.leg_length);
+    let (m_t, m_l) = (model.torso.mass_kg, model.legs.mass_kg);
+    let (ti, li) = (mp.inertia_body[0], mp.inertia_body[2]);
+    let legs_range = model.limits.leg_swing_rad;
+    let bend_range = model.limits.waist_bend_rad;
+    let gear = model.servos.leg_gear_ratio;
+    let (y, yi) = (cfg.yoke_mass_kg, yoke_inertia(cfg.yoke_mass_kg));
+    let torso = |name: &str| {
+        format!(
+            r#"<inertial pos="{} 0 0" mass="{}" diaginertia="{} {} {}"/>
+<geom name="{name}" type="cylinder" fromto="0 0 0 {} 0 0" size="{}" class="body"/>"#,
+            n(hh / 2.0),
+            n(m_t),
+            n(ti.x),
+            n(ti.y),
+            n(ti.z),
+            n(hh),
+            n(rr)
+        )
+    };
+    // The leg pair: its frame at the pivot, the legs along −z at ±(R − r) y.
+    let legs = |name: &str, joint: &str| {
+        let off = rr - r;
+        format!(
+            r#"<body name="{name}" pos="{} 0 {}">
+<joint name="{joint}" type="hinge" axis="0 -1 0" range="{} {}"/>
+<inertial pos="0 0 {}" mass="{}" diaginertia="{} {} {}"/>
+<geom name="{name}_left" type="cylinder" fromto="0 {} 0 0 {} {}" size="{}" class="body"/>
+<geom name="{name}_right" type="cylinder" fromto="0 {} 0 0 {} {}" size="{}" class="body"/>
+</body>"#,
+            n(hh - r),
+            n(-(rr + r)),
+            n(legs_range[0]),
+            n(legs_range[1]),
+            n(-h / 2.0),
+            n(m_l),
+            n(li.x),
+            n(li.y),
+            n(li.z),
+            n(off),
+            n(off),
+            n(-h),
+            n(r),
+            n(-off),
+            n(-off),
+            n(-h),
+            n(r),
+        )
+    };
+    let yoke = format!(
+        r#"<inertial pos="0 0 0" mass="{}" diaginertia="{} {} {}"/>"#,
+        n(y),
+        n(yi),
+        n(yi),
+        n(yi)
+    );
+    let mut s = String::new();
+    let _ = writeln!(s, "<!-- {provenance} -->");
+    let _ = writeln!(
+        s,
+        r#"<!-- The cat robot of "Effect of Swing Legs on Turning Motion of a Free-Falling Cat Robot",
+     as docs/model.md pins it down: frames, axes and signs, masses and inertias (SI units).
+     Servos 2 and 3 swing the legs, 5 and 9 twist the halves, 7 bends the waist.
+     Each body's <inertial> is exact; the geoms are its collision shapes only. -->"#
+    );
+    let _ = writeln!(
+        s,
+        r#"<mujoco model="catrobot">
+<compiler angle="radian" autolimits="true"/>
+<option gravity="0 0 -9.81" timestep="0.0002" integrator="implicitfast"/>
+<default>
+<default class="body">
+<geom contype="1" conaffinity="0" friction="{fr} 0.005 0.0001" density="0"/>
+</default>
+</default>
+<worldbody>
+<geom name="ground" type="plane" size="0 0 0.05" contype="0" conaffinity="1" friction="{fr} 0.005 0.0001"/>
+<body name="front_torso" pos="0 0 {z}">
+<freejoint name="root"/>
+{front}
+{fore}
+<body name="front_yoke">
+<joint name="q5" type="hinge" axis="-1 0 0"/>
+{yoke}
+<body name="back_yoke" quat="0 0 0 1">
+<joint name="q7" type="hinge" axis="0 1 0" range="{b0} {b1}"/>
+{yoke}
+<body name="back_torso">
+<joint name="q9" type="hinge" axis="-1 0 0"/>
+{back}
+{hind}
+</body>
+</body>
+</body>
+</body>
+</worldbody>"#,
+        fr = n(cfg.friction),
+        z = n(cfg.height_m),
+        front = torso("front_torso"),
+        fore = legs("fore_legs", "q2"),
+        b0 = n(bend_range[0]),
+        b1 = n(bend_range[1]),
+        back = torso("back_torso"),
+        hind = legs("hind_legs", "q3"),
+    );
+    // The servos: a PD at each joint, torque-limited by the stall torque
+    // (the legs' through their gear, joint rate = servo rate / gear).
+    let _ = writeln!(s, "<actuator>");
+    for (servo, joint, limit) in [
+        (2, "q2", cfg.stall_torque_nm * gear),
+        (3, "q3", cfg.stall_torque_nm * gear),
+        (5, "q5", cfg.stall_torque_nm),
+        (7, "q7", cfg.stall_torque_nm),
+        (9, "q9", cfg.stall_torque_nm),
+    ] {
+        let _ = writeln!(
+            s,
+            r#"<position name="servo{servo}" joint="{joint}" kp="{}" kv="{}" forcerange="{} {}"/>"#,
+            n(cfg.stiffness_nm_per_rad),
+            n(cfg.damping_nms_per_rad),
+            n(-limit),
+            n(limit)
+        );
+    }
+    let _ = writeln!(s, "</actuator>\n</mujoco>");
+    Ok(s)
+}
+
+/// The robot's total mass (kg), centre of mass (m) and inertia about it
+/// (kg m²) at shape `q` (q2, q3, q5, q7, q9, rad), in the front torso's
+/// frame F with its origin at O, the yokes included as point masses at O
+/// with [`yoke_inertia`]: what an engine loading [`mjcf`] computes with
+/// every joint locked.
+pub fn mass_properties(
+    model: &RobotModel,
+    q: [f64; 5],
+    yoke_mass_kg: f64,
+) -> (f64, nalgebra::Vector3<f64>, nalgebra::Matrix3<f64>) {
+    use crate::dynamics::{MassProperties, ShapeFrame, ShapeMotion, FRONT};
+    use nalgebra::Matrix3;
+    let mp = MassProperties::new(model);
+    let frame = ShapeFrame::new(
+        &mp,
+        &ShapeMotion {
+            q,
+            ..Default::default()
+        },
+    );
+    // Add the yokes at O to the four bodies, in S.
+    let total = mp.total_mass + 2.0 * yoke_mass_kg;
+    let com_s = frame.com * (mp.total_mass / total);
+    let shift = |m: f64, rho: nalgebra::Vector3<f64>| {
+        m * (Matrix3::from_diagonal_element(rho.norm_squared()) - rho * rho.transpose())
+    };
+    let d = frame.com - com_s;
+    let mut inertia_s = frame.inertia_locked + shift(mp.total_mass, d);
+    inertia_s += 2.0 * (Matrix3::from_diagonal_element(yoke_inertia(yoke_mass_kg)))
+        + shift(2.0 * yoke_mass_kg, -com_s);
+    // Into F's frame (its origin at O too).
+    let rot = frame.bodies[FRONT].rot;
+    (
+        total,
+        rot.transpose() * com_s,
+        rot.transpose() * inertia_s * rot,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_mjcf_names_every_servo_and_carries_the_exact_masses() {
+        let model = RobotModel::paper();
+        let xml = mjcf(&model, &DescriptionConfig::default(), "test").unwrap();
+        assert!(xml.starts_with("<!-- test -->"));
+        for joint in ["q2", "q3", "q5", "q7", "q9"] {
+            assert!(
+                xml.contains(&format!(r#"<joint name="{joint}""#)),
+                "{joint}"
+            );
+        }
+        assert!(xml.contains(r#"mass="2.0""#) && xml.contains(r#"mass="0.5""#));
+        // The legs' servos reach the joint through their gear.
+        let legs = model.servos.leg_gear_ratio;
+        assert!(xml.contains(&format!(r#"forcerange="{:?} {:?}""#, -legs, legs)));
+    }
+
+    #[test]
+    fn the_locked_mass_properties_add_the_yokes_at_the_waist() {
+        let model = RobotModel::paper();
+        let (m0, c0, i0) = mass_properties(&model, [0.3, 0.2, 0.1, 1.0, -0.4], 0.0);
+        let (m1, c1, i1) = mass_properties(&model, [0.3, 0.2, 0.1, 1.0, -0.4], 0.05);
+        assert!((m0 - 5.0).abs() < 1e-12 && (m1 - 5.1).abs() < 1e-12);
+        // Mass at O pulls the centre of mass toward O, in proportion.
+        assert!(((c1 * m1) - (c0 * m0)).norm() < 1e-12);
+        // Symmetric, and larger with the yokes than without.
+        assert!((i1 - i1.transpose()).norm() < 1e-15);
+        assert!((i1 - i0).trace() > 0.0);
+    }
+
+    #[test]
+    fn what_the_format_cannot_carry_is_refused_by_name() {
+        let model = RobotModel::paper();
+        for (field, cfg) in [
+            (
+                "yoke_mass_kg",
+                DescriptionConfig {
+                    yoke_mass_kg: 0.0,
+                    ..Default::default()
+                },
+            ),
+            (
+                "friction",
+                DescriptionConfig {
+                    friction: f64::NAN,
+                    ..Default::default()
+                },
+            ),
+        ] {
+            let e = mjcf(&model, &cfg, "").unwrap_err().to_string();
+            assert!(e.contains(field), "{e}");
+        }
+        let mut flat = model;
+        flat.legs.length_m = 0.0;
+        let e = mjcf(&flat, &DescriptionConfig::default(), "")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("legs.length_m"), "{e}");
+    }
+}
