@@ -460,8 +460,8 @@ impl PpoConfig {
         check(
             "adam-eps",
             self.adam_eps,
-            finite_pos(self.adam_eps) && self.adam_eps < 1.0,
-            "in (0, 1)",
+            (1e-12..1.0).contains(&self.adam_eps),
+            "in [1e-12, 1) (Adam runs in f32, where a smaller ε is 0)",
         )?;
         if let Some(im) = &self.imitate {
             check(

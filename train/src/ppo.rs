@@ -197,8 +197,9 @@ impl Trainer {
         let mut upd = self.learn(&buf)?;
         anyhow::ensure!(
             self.net.is_finite()?,
-            "update {} made the network's weights non-finite (NaN or inf): the loss weights or the \
-             learning rate are too large for this run; nothing of this update is saved",
+            "update {} made the network's weights non-finite (NaN or inf): a loss weight, the \
+             learning rate or --adam-eps is outside what this run can learn with; nothing of this \
+             update is saved",
             self.update + 1
         );
         upd.energy_weight = now.reward.energy_per_j;

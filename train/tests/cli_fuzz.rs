@@ -8,13 +8,16 @@ mod common;
 
 use std::time::Duration;
 
-const VALUES: [&str; 7] = [
+/// 0, −1, NaN, ±inf, 1e300, 1e-300, u64::MAX, and past it.
+const VALUES: [&str; 9] = [
     "NaN",
     "inf",
     "-inf",
     "0",
     "-1",
     "1e300",
+    "1e-300",
+    "18446744073709551615",
     "99999999999999999999",
 ];
 

@@ -214,7 +214,11 @@ pub fn parse_policy(
             "--beta = {beta_deg} must be in [{lo}, {hi}] degrees, the legs' swing range"
         );
         bounded("leg-rate", leg_rate, 0.0, 1e3)?;
-        let table = PaperSchedule::paper(beta_deg.to_radians(), leg_rate).to_table()?;
+        let table = PaperSchedule::paper(beta_deg.to_radians(), leg_rate)
+            .to_table()
+            .with_context(|| {
+                format!("the paper's schedule at --beta {beta_deg} --leg-rate {leg_rate}")
+            })?;
         // Past a servo's limit, said in the flags' words: there is no file.
         let past: Vec<&str> = table
             .servos_past_limits(model)
