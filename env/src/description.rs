@@ -1,4 +1,5 @@
-//! The robot as a description other engines load: MJCF (MuJoCo).
+//! The robot as a description other engines load: MJCF (MuJoCo) and URDF
+//! (PyBullet, ROS).
 //!
 //! The kinematic tree is rooted at the front torso half F (a free joint),
 //! with every frame, axis and sign of `docs/model.md`:
@@ -9,8 +10,12 @@
 //! body carries its exact mass, centre of mass and inertia as an
 //! `<inertial>`, so the engine computes nothing from the geoms.
 //!
-//! Written by hand, as text: the format is a few dozen elements, and no
-//! well-kept Rust crate writes MJCF.
+//! URDF has the same tree, links for bodies and joints between them. It has
+//! no springs, no actuators and no ground: the servos' limits are the
+//! joints' `effort` and `velocity`.
+//!
+//! Written by hand, as text: each format is a few dozen elements, and no
+//! well-kept Rust crate writes MJCF or URDF.
 
 use crate::landing::LandingConfig;
 use crate::model::{ModelError, RobotModel};
@@ -60,14 +65,12 @@ fn n(x: f64) -> String {
     format!("{x:?}")
 }
 
-/// `model` as MJCF, with `provenance` (which code and model wrote it) in a
-/// comment at the top. Refused by name: a model outside its bounds, and a
-/// yoke mass or servo setting the formats cannot carry.
-pub fn mjcf(
+/// Refuse a model or a setting the formats cannot carry, by name; else the
+/// model's mass properties.
+fn checked(
     model: &RobotModel,
     cfg: &DescriptionConfig,
-    provenance: &str,
-) -> Result<String, ModelError> {
+) -> Result<crate::dynamics::MassProperties, ModelError> {
     model.validate()?;
     let positive = |field: &'static str, v: f64, max: f64| {
         if v > 0.0 && v <= max {
@@ -93,7 +96,18 @@ pub fn mjcf(
             max: 10.0,
         });
     }
-    let mp = crate::dynamics::MassProperties::new(model);
+    Ok(crate::dynamics::MassProperties::new(model))
+}
+
+/// `model` as MJCF, with `provenance` (which code and model wrote it) in a
+/// comment at the top. Refused by name: a model outside its bounds, and a
+/// yoke mass or servo setting the formats cannot carry.
+pub fn mjcf(
+    model: &RobotModel,
+    cfg: &DescriptionConfig,
+    provenance: &str,
+) -> Result<String, ModelError> {
+    let mp = checked(model, cfg)?;
     let (hh, rr) = (mp.torso_length, mp.torso_radius);
     let (r, h) = (mp.leg_radius, mp.leg_length);
     let (m_t, m_l) = (model.torso.mass_kg, model.legs.mass_kg);
@@ -223,6 +237,175 @@ pub fn mjcf(
     Ok(s)
 }
 
+/// `model` as URDF, the same tree as [`mjcf`], with `provenance` in a
+/// comment after the XML declaration. The servos' stall torque (the legs'
+/// through their gear) and rate limit are the joints' `effort` and
+/// `velocity`; there is no ground, and no spring.
+pub fn urdf(
+    model: &RobotModel,
+    cfg: &DescriptionConfig,
+    provenance: &str,
+) -> Result<String, ModelError> {
+    let mp = checked(model, cfg)?;
+    let (hh, rr) = (mp.torso_length, mp.torso_radius);
+    let (r, h) = (mp.leg_radius, mp.leg_length);
+    let (ti, li) = (mp.inertia_body[0], mp.inertia_body[2]);
+    let gear = model.servos.leg_gear_ratio;
+    let rate = model.servos.rate_limit_rad_s;
+    let (y, yi) = (cfg.yoke_mass_kg, yoke_inertia(cfg.yoke_mass_kg));
+    let inertial = |x: f64, z: f64, m: f64, i: nalgebra::Vector3<f64>| {
+        format!(
+            r#"<inertial><origin xyz="{} 0 {}"/><mass value="{}"/><inertia ixx="{}" ixy="0" ixz="0" iyy="{}" iyz="0" izz="{}"/></inertial>"#,
+            n(x),
+            n(z),
+            n(m),
+            n(i.x),
+            n(i.y),
+            n(i.z)
+        )
+    };
+    let torso = |name: &str| {
+        format!(
+            r#"<link name="{name}">
+{}
+<collision><origin xyz="{} 0 0" rpy="0 {} 0"/><geometry><cylinder radius="{}" length="{}"/></geometry></collision>
+</link>"#,
+            inertial(hh / 2.0, 0.0, model.torso.mass_kg, ti),
+            n(hh / 2.0),
+            n(std::f64::consts::FRAC_PI_2),
+            n(rr),
+            n(hh)
+        )
+    };
+    let legs = |name: &str| {
+        let off = rr - r;
+        let leg = |side: f64| {
+            format!(
+                r#"<collision><origin xyz="0 {} {}"/><geometry><cylinder radius="{}" length="{}"/></geometry></collision>"#,
+                n(side * off),
+                n(-h / 2.0),
+                n(r),
+                n(h)
+            )
+        };
+        format!(
+            "<link name=\"{name}\">\n{}\n{}\n{}\n</link>",
+            inertial(0.0, -h / 2.0, model.legs.mass_kg, li),
+            leg(1.0),
+            leg(-1.0)
+        )
+    };
+    let yoke = |name: &str| {
+        format!(
+            "<link name=\"{name}\">\n{}\n</link>",
+            inertial(0.0, 0.0, y, nalgebra::Vector3::repeat(yi))
+        )
+    };
+    // (name, type, parent, child, xyz, rpy, axis, servo index, limits)
+    let leg_pivot = format!("{} 0 {}", n(hh - r), n(-(rr + r)));
+    let joints = [
+        (
+            "q2",
+            "revolute",
+            "front_torso",
+            "fore_legs",
+            leg_pivot.clone(),
+            "0 0 0".to_string(),
+            "0 -1 0",
+            0,
+            Some(model.limits.leg_swing_rad),
+        ),
+        (
+            "q5",
+            "continuous",
+            "front_torso",
+            "front_yoke",
+            "0 0 0".into(),
+            "0 0 0".into(),
+            "-1 0 0",
+            2,
+            None,
+        ),
+        (
+            "q7",
+            "revolute",
+            "front_yoke",
+            "back_yoke",
+            "0 0 0".into(),
+            format!("0 0 {}", n(std::f64::consts::PI)),
+            "0 1 0",
+            3,
+            Some(model.limits.waist_bend_rad),
+        ),
+        (
+            "q9",
+            "continuous",
+            "back_yoke",
+            "back_torso",
+            "0 0 0".into(),
+            "0 0 0".into(),
+            "-1 0 0",
+            4,
+            None,
+        ),
+        (
+            "q3",
+            "revolute",
+            "back_torso",
+            "hind_legs",
+            leg_pivot,
+            "0 0 0".into(),
+            "0 -1 0",
+            1,
+            Some(model.limits.leg_swing_rad),
+        ),
+    ];
+    let mut s = String::new();
+    let _ = writeln!(s, r#"<?xml version="1.0"?>"#);
+    let _ = writeln!(s, "<!-- {provenance} -->");
+    let _ = writeln!(
+        s,
+        r#"<!-- The cat robot of docs/model.md (SI units): the front torso is the base link.
+     Servos 2 and 3 swing the legs, 5 and 9 twist the halves, 7 bends the waist. -->
+<robot name="catrobot">"#
+    );
+    for link in [
+        torso("front_torso"),
+        legs("fore_legs"),
+        yoke("front_yoke"),
+        yoke("back_yoke"),
+        torso("back_torso"),
+        legs("hind_legs"),
+    ] {
+        let _ = writeln!(s, "{link}");
+    }
+    for (name, kind, parent, child, xyz, rpy, axis, servo, limits) in joints {
+        // The servo's rate limit and stall torque, at the joint.
+        let g = if servo < 2 { gear } else { 1.0 };
+        let (effort, velocity) = (cfg.stall_torque_nm * g, rate[servo] / g);
+        let limit = match limits {
+            Some([lo, hi]) => format!(
+                r#"<limit lower="{}" upper="{}" effort="{}" velocity="{}"/>"#,
+                n(lo),
+                n(hi),
+                n(effort),
+                n(velocity)
+            ),
+            None => format!(
+                r#"<limit effort="{}" velocity="{}"/>"#,
+                n(effort),
+                n(velocity)
+            ),
+        };
+        let _ = writeln!(
+            s,
+            r#"<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/><origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{axis}"/>{limit}</joint>"#
+        );
+    }
+    let _ = writeln!(s, "</robot>");
+    Ok(s)
+}
+
 /// The robot's total mass (kg), centre of mass (m) and inertia about it
 /// (kg m²) at shape `q` (q2, q3, q5, q7, q9, rad), in the front torso's
 /// frame F with its origin at O, the yokes included as point masses at O
@@ -281,6 +464,18 @@ mod tests {
         // The legs' servos reach the joint through their gear.
         let legs = model.servos.leg_gear_ratio;
         assert!(xml.contains(&format!(r#"forcerange="{:?} {:?}""#, -legs, legs)));
+    }
+
+    #[test]
+    fn the_urdf_has_six_links_five_joints_and_the_servos_limits() {
+        let model = RobotModel::paper();
+        let xml = urdf(&model, &DescriptionConfig::default(), "test").unwrap();
+        assert_eq!(xml.matches("<link ").count(), 6);
+        assert_eq!(xml.matches("<joint ").count(), 5);
+        assert_eq!(xml.matches(r#"type="continuous""#).count(), 2);
+        let legs = model.servos.leg_gear_ratio;
+        assert!(xml.contains(&format!(r#"effort="{legs:?}""#)));
+        assert!(xml.contains("<!-- test -->"));
     }
 
     #[test]

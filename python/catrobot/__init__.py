@@ -15,11 +15,12 @@ registers two ids:
 
 import gymnasium
 
-from catrobot._catrobot import ACT_DIM, ACT_NAMES, OBS_DIM, OBS_NAMES, mass_properties, mjcf
+from catrobot._catrobot import ACT_DIM, ACT_NAMES, OBS_DIM, OBS_NAMES, mass_properties, mjcf, urdf
 from catrobot.envs import CatRobotEnv, CatRobotVectorEnv
 
 __all__ = [
     "mjcf",
+    "urdf",
     "mass_properties",
     "ACT_DIM",
     "ACT_NAMES",

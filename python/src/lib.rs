@@ -450,20 +450,41 @@ fn obs_array<'py>(py: Python<'py>, flat: &[f32]) -> PyResult<Bound<'py, PyArray2
     PyArray1::from_slice(py, flat).reshape([flat.len() / OBS_DIM, OBS_DIM])
 }
 
+/// The description config of the Python functions.
+fn description_config(yoke_mass_kg: Option<f64>) -> cat_env::description::DescriptionConfig {
+    let mut cfg = cat_env::description::DescriptionConfig::default();
+    if let Some(y) = yoke_mass_kg {
+        cfg.yoke_mass_kg = y;
+    }
+    cfg
+}
+
+/// Which code wrote a description.
+fn description_provenance(function: &str) -> String {
+    format!(
+        "written by the catrobot Python package {} ({function}), the robot of docs/model.md",
+        env!("CARGO_PKG_VERSION")
+    )
+}
+
 /// The robot as MJCF text (`cat_env::description::mjcf`): the paper robot,
 /// its yokes at `yoke_mass_kg` each (the landing's 52 g by default).
 #[pyfunction]
 #[pyo3(signature = (yoke_mass_kg = None))]
 fn mjcf(yoke_mass_kg: Option<f64>) -> PyResult<String> {
-    let mut cfg = cat_env::description::DescriptionConfig::default();
-    if let Some(y) = yoke_mass_kg {
-        cfg.yoke_mass_kg = y;
-    }
-    let provenance = format!(
-        "written by the catrobot Python package {} (cat_env::description::mjcf), the robot of docs/model.md",
-        env!("CARGO_PKG_VERSION")
-    );
+    let cfg = description_config(yoke_mass_kg);
+    let provenance = description_provenance("catrobot.mjcf");
     cat_env::description::mjcf(&RobotModel::paper(), &cfg, &provenance)
+        .map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
+/// The robot as URDF text (`cat_env::description::urdf`), as [`mjcf`].
+#[pyfunction]
+#[pyo3(signature = (yoke_mass_kg = None))]
+fn urdf(yoke_mass_kg: Option<f64>) -> PyResult<String> {
+    let cfg = description_config(yoke_mass_kg);
+    let provenance = description_provenance("catrobot.urdf");
+    cat_env::description::urdf(&RobotModel::paper(), &cfg, &provenance)
         .map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
@@ -480,9 +501,67 @@ fn mass_properties(q: [f64; 5], yoke_mass_kg: f64) -> (f64, Vec<f64>, Vec<Vec<f6
     (m, com.iter().copied().collect(), rows)
 }
 
+/// The joint angles at each sample time, the front half's rotation at
+/// release, and the exact flip angle.
+type TableFlight = (Vec<[f64; 5]>, Vec<Vec<f64>>, f64);
+
+/// A servo table (`table_times` s, `table_rates` rad/s at the servo side,
+/// one row of five per time) flown exactly in free fall from the model's
+/// release: the joint angles (rad) at each of `times` (s, increasing, in
+/// [0, 10]), the front half's rotation at release (world from body, 3 × 3),
+/// and the exact flip angle at the last time (degrees, `docs/model.md`).
+/// For checking other engines' flights against this one.
+#[pyfunction]
+fn table_flight(
+    table_times: Vec<f64>,
+    table_rates: Vec<[f64; 5]>,
+    times: Vec<f64>,
+) -> PyResult<TableFlight> {
+    use cat_env::flight::{Flight, FlightConfig, Release};
+    if times.windows(2).any(|w| w[1] <= w[0]) || times.iter().any(|t| !(0.0..=10.0).contains(t)) {
+        return Err(PyValueError::new_err(
+            "times must increase, each in [0, 10] s",
+        ));
+    }
+    let Some(&t_end) = times.last() else {
+        return Err(PyValueError::new_err("times must not be empty"));
+    };
+    if table_times.len() != table_rates.len() {
+        return Err(PyValueError::new_err(format!(
+            "table: {} times but {} rows of rates",
+            table_times.len(),
+            table_rates.len()
+        )));
+    }
+    let table = cat_env::ServoTable::new(table_times, table_rates)
+        .map_err(|e| PyValueError::new_err(format!("table: {e}")))?;
+    let (model, release) = (RobotModel::paper(), Release::paper());
+    let cfg = FlightConfig {
+        ground: false,
+        ..FlightConfig::default()
+    };
+    let err = |e: cat_env::FlightError| PyRuntimeError::new_err(e.to_string());
+    let mut flight = Flight::new(&model, &release, cfg).map_err(err)?;
+    let rot = flight.body_rotation(cat_env::dynamics::FRONT);
+    let rot = (0..3)
+        .map(|i| (0..3).map(|j| rot[(i, j)]).collect())
+        .collect();
+    let mut q = Vec::with_capacity(times.len());
+    for &t in &times {
+        cat_env::table::drive_table(&mut flight, &table, t).map_err(err)?;
+        q.push(flight.joint_angles());
+    }
+    let ending = cat_env::table::Ending::FreeFall { time_s: t_end };
+    let (exact, _) = cat_env::table::fly_table(&model, &release, &table, ending, 1e-4)
+        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    Ok((q, rot, exact.flip_deg))
+}
+
 #[pymodule]
 fn _catrobot(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(table_flight, m)?)?;
     m.add_function(wrap_pyfunction!(mjcf, m)?)?;
+    m.add_function(wrap_pyfunction!(urdf, m)?)?;
     m.add_function(wrap_pyfunction!(mass_properties, m)?)?;
     m.add_class::<Env>()?;
     m.add_class::<VecEnv>()?;

@@ -1,12 +1,16 @@
 """The robot as MJCF, proved by MuJoCo itself: it loads and steps without a
-warning, and its mass, centre of mass and inertia at random shapes are the
-project's own."""
+warning, its mass, centre of mass and inertia at random shapes are the
+project's own, and it flies the paper's schedule to the exact flip."""
+
+import re
 
 import mujoco
 import numpy as np
 import pytest
 
 import catrobot
+from conftest import random_shapes
+from catrobot import _catrobot
 
 JOINTS = ["q2", "q3", "q5", "q7", "q9"]
 
@@ -35,15 +39,7 @@ def locked(model, data, q):
 def test_mujocos_mass_properties_are_the_projects_at_random_shapes(yoke_mass_kg):
     model = mujoco.MjModel.from_xml_string(catrobot.mjcf(yoke_mass_kg=yoke_mass_kg))
     data = mujoco.MjData(model)
-    rng = np.random.default_rng(7)
-    for _ in range(20):
-        q = [
-            rng.uniform(0, np.pi / 2),
-            rng.uniform(0, np.pi / 2),
-            rng.uniform(-np.pi, np.pi),
-            rng.uniform(0, np.pi),
-            rng.uniform(-np.pi, np.pi),
-        ]
+    for q in random_shapes(7):
         mass, com, inertia = locked(model, data, q)
         want_mass, want_com, want_inertia = catrobot.mass_properties(q, yoke_mass_kg)
         want_com, want_inertia = np.array(want_com), np.array(want_inertia)
@@ -73,3 +69,69 @@ def test_mujoco_loads_and_steps_the_robot_without_a_warning():
 def test_a_yoke_mass_the_format_cannot_carry_is_refused_by_name(yoke_mass_kg):
     with pytest.raises(ValueError, match="yoke_mass_kg"):
         catrobot.mjcf(yoke_mass_kg=yoke_mass_kg)
+
+
+# The paper's schedule, beta = 60 deg, 8 rad/s, as docs/model.md gives it
+# (servo side, rad/s): twists at 12.56 to 0.5 s, legs retract and extend at
+# 0.607 * 8, the waist unbends at -7.48 from 0.5 to 0.64 s.
+_SWING = np.radians(60) / 8.0
+_LEGS = 0.607 * 8.0
+PAPER_TIMES = [0.0, _SWING, 0.5 - _SWING, 0.5, 0.64]
+PAPER_RATES = [
+    [_LEGS, _LEGS, 12.56, 0.0, 12.56],
+    [0.0, 0.0, 12.56, 0.0, 12.56],
+    [-_LEGS, -_LEGS, 12.56, 0.0, 12.56],
+    [0.0, 0.0, 0.0, -7.48, 0.0],
+    [0.0] * 5,
+]
+
+
+def mujoco_flip(dt, t_end=0.65):
+    """The paper's schedule flown by MuJoCo in zero gravity, its joints driven
+    by velocity servos along the exact shape trajectory (each step's command
+    reaches the exact angles at the step's end), the attitude MuJoCo's own.
+    Returns MuJoCo's flip angle and the exact solver's, degrees."""
+    xml = catrobot.mjcf(yoke_mass_kg=1e-7).replace('gravity="0 0 -9.81"', 'gravity="0 0 0"')
+    xml = xml.replace('timestep="0.0002"', f'timestep="{dt!r}"')
+    xml = re.sub(
+        r'<position name="(servo\d)" joint="(q\d)"[^/]*/>',
+        r'<velocity name="\1" joint="\2" kv="1000"/>',
+        xml,
+    )
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    n = int(round(t_end / dt))
+    shape, _, exact = _catrobot.table_flight(PAPER_TIMES, PAPER_RATES, [(k + 1) * dt for k in range(n)])
+    start, front, _ = _catrobot.table_flight(PAPER_TIMES, PAPER_RATES, [1e-12])
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.array(front).flatten())
+    data.qpos[3:7] = quat
+    for name, v in zip(JOINTS, start[0]):
+        data.joint(name).qpos[0] = v
+    mujoco.mj_forward(model, data)
+    body = model.body("front_torso").id
+
+    def phi():
+        belly = -data.xmat[body].reshape(3, 3)[:, 2]
+        return np.arctan2(belly[2], belly[1])
+
+    actuators = [model.actuator(f"servo{j[1]}").id for j in JOINTS]
+    addresses = [model.joint(j).qposadr[0] for j in JOINTS]
+    prev, turned = phi(), 0.0
+    for k in range(n):
+        for a, adr, target in zip(actuators, addresses, shape[k]):
+            data.ctrl[a] = (target - data.qpos[adr]) / dt
+        mujoco.mj_step(model, data)
+        now = phi()
+        turned += (now - prev + np.pi) % (2 * np.pi) - np.pi
+        prev = now
+    return abs(np.degrees(turned)), exact
+
+
+def test_mujoco_flies_the_papers_schedule_to_the_exact_flip():
+    flip, exact = mujoco_flip(1e-5)
+    assert abs(exact - 118.76) < 0.01, exact
+    assert abs(flip - exact) < 0.05, (flip, exact)
+    # First order in MuJoCo's step: twice the step, twice the error.
+    coarse, _ = mujoco_flip(2e-5)
+    assert 1.8 < (coarse - exact) / (flip - exact) < 2.2, (coarse, flip, exact)

@@ -159,6 +159,8 @@ pub fn run(args: ExportArgs) -> Result<()> {
 pub enum ModelFormat {
     /// MuJoCo's MJCF.
     Mjcf,
+    /// URDF (PyBullet, ROS): no springs, actuators or ground.
+    Urdf,
 }
 
 /// Write the robot as a description other engines load (docs/export.md).
@@ -206,9 +208,10 @@ pub fn run_model(args: ModelArgs) -> Result<()> {
         cat_policies::COMMIT
     );
     let text = match args.format {
-        ModelFormat::Mjcf => cat_env::description::mjcf(&model, &cfg, &provenance)
-            .map_err(|e| anyhow::anyhow!("--yoke-mass-kg or --model: {e}"))?,
-    };
+        ModelFormat::Mjcf => cat_env::description::mjcf(&model, &cfg, &provenance),
+        ModelFormat::Urdf => cat_env::description::urdf(&model, &cfg, &provenance),
+    }
+    .map_err(|e| anyhow::anyhow!("--yoke-mass-kg or --model: {e}"))?;
     cat_env::io::write_atomic(&args.out, text.as_bytes())
         .with_context(|| format!("writing {}", args.out.display()))?;
     eprintln!("wrote {}", args.out.display());
