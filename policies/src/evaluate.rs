@@ -114,6 +114,9 @@ pub struct Episode {
     pub trace: Vec<TracePoint>,
     /// The landing's samples, when the landing config records them.
     pub landing_trace: Vec<LandingSample>,
+    /// The flight as it ended: at touch-down, or where the episode was cut
+    /// (its whole state, to hand over to another engine).
+    pub flight: cat_env::Flight,
 }
 
 impl Episode {
@@ -171,6 +174,7 @@ pub fn run_episode(
             .landing()
             .map(|l| l.trace().to_vec())
             .unwrap_or_default(),
+        flight: env.flight().clone(),
     })
 }
 

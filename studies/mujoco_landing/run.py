@@ -10,9 +10,11 @@ is the landing's own (env/src/landing.rs, LandingReport::on_feet): at rest
 both halves within 30 degrees of upright, resting on a leg and on no torso
 half.
 
+    cargo run --release -p studies --bin touchdown_states > studies/mujoco_landing/touchdown_states.json
     python studies/mujoco_landing/run.py > studies/mujoco_landing/output.md
 
-(in the venv of .ci/run, which has catrobot and mujoco).
+(in the venv of .ci/run, which has catrobot and mujoco). The first command
+writes the robust policy's touch-downs that the last table lands.
 """
 
 import re
@@ -32,8 +34,8 @@ TORQUES = [1.0, 2.0]
 LANDING_S = 1.0
 
 
-def model_with(stall_torque_nm, timestep, contact_s=None):
-    xml = catrobot.mjcf().replace('timestep="0.0002"', f'timestep="{timestep!r}"')
+def model_with(stall_torque_nm, timestep, contact_s=None, mjcf=None):
+    xml = (mjcf or catrobot.mjcf()).replace('timestep="0.0002"', f'timestep="{timestep!r}"')
     if contact_s is not None:
         # Every contact's time constant overridden (MuJoCo's default: 20 ms).
         xml = xml.replace(
@@ -51,22 +53,16 @@ def model_with(stall_torque_nm, timestep, contact_s=None):
     return mujoco.MjModel.from_xml_string(xml)
 
 
-def drop(axis, tilt_deg, stall_torque_nm, timestep=2e-4, contact_s=None):
-    model = model_with(stall_torque_nm, timestep, contact_s)
-    data = mujoco.MjData(model)
-    quat = np.zeros(4)
-    mujoco.mju_axisAngle2Quat(quat, np.eye(3)[0 if axis == "roll" else 1], np.radians(tilt_deg))
-    data.qpos[3:7] = quat
-    mujoco.mj_forward(model, data)
-    root = model.body("front_torso").id
-    data.qpos[2] += 2.0 - data.subtree_com[root][2]
-    mujoco.mj_forward(model, data)
+def land(model, data, seconds):
+    """Step until `seconds` after the first contact (or, with `seconds` from
+    now, counting from now when the robot already touches); return the
+    landing's verdict, its rest tilts, and the peak ground force, N."""
     ground = model.geom("ground").id
     bodies = {name: model.body(name).id for name in MASSIVE}
-    first = None
+    first = data.time if data.ncon else None
     peak = 0.0
     force = np.zeros(6)
-    while first is None or data.time < first + LANDING_S:
+    while first is None or data.time < first + seconds:
         mujoco.mj_step(model, data)
         if data.ncon and first is None:
             first = data.time
@@ -84,7 +80,7 @@ def drop(axis, tilt_deg, stall_torque_nm, timestep=2e-4, contact_s=None):
         touching.add(model.body(model.geom_bodyid[other]).name)
     vel = np.zeros(6)
     at_rest = True
-    for name, b in bodies.items():
+    for b in bodies.values():
         mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, b, vel, 0)
         at_rest &= np.linalg.norm(vel[3:]) < 0.05 and 0.1 * np.linalg.norm(vel[:3]) < 0.05
     tilt = lambda name: np.degrees(np.arccos(np.clip(-data.xmat[bodies[name]].reshape(3, 3)[:, 2] @ [0, 0, -1], -1, 1)))
@@ -104,6 +100,20 @@ def drop(axis, tilt_deg, stall_torque_nm, timestep=2e-4, contact_s=None):
         verdict = "on a torso"
     else:
         verdict = "fallen"
+    return verdict, (tf, tb), peak
+
+
+def drop(axis, tilt_deg, stall_torque_nm, timestep=2e-4, contact_s=None):
+    model = model_with(stall_torque_nm, timestep, contact_s)
+    data = mujoco.MjData(model)
+    quat = np.zeros(4)
+    mujoco.mju_axisAngle2Quat(quat, np.eye(3)[0 if axis == "roll" else 1], np.radians(tilt_deg))
+    data.qpos[3:7] = quat
+    mujoco.mj_forward(model, data)
+    root = model.body("front_torso").id
+    data.qpos[2] += 2.0 - data.subtree_com[root][2]
+    mujoco.mj_forward(model, data)
+    verdict, (tf, tb), peak = land(model, data, LANDING_S)
     return f"{verdict} ({tf:.0f}° / {tb:.0f}°)", peak
 
 
@@ -116,6 +126,46 @@ def rapier_verdicts():
         if len(cells) == 8 and cells[1] == "still" and cells[0] in ("roll", "pitch"):
             out[(cells[0], float(cells[3]))] = (cells[6], cells[7])
     return out
+
+
+def robust(stall_torque_nm, timestep, contact_s, release):
+    """One of the robust policy's touch-downs (touchdown_states.json), handed
+    to MuJoCo with its exact state and landed for 1.0 s, the servos holding
+    the touch-down angles. Returns whether it ends on its feet."""
+    model = model_with(stall_torque_nm, timestep, contact_s, release["mjcf"])
+    data = mujoco.MjData(model)
+    rot = np.array(release["rotation"])
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, rot.flatten())
+    data.qpos[0:3] = release["origin_m"]
+    data.qpos[3:7] = quat
+    data.qvel[0:3] = release["origin_velocity_m_s"]
+    data.qvel[3:6] = rot.T @ np.array(release["angular_velocity_rad_s"])  # body axes
+    for k, name in enumerate(JOINTS):
+        joint = model.joint(name)
+        data.qpos[joint.qposadr[0]] = release["joints_rad"][k]
+        data.qvel[joint.dofadr[0]] = release["joint_rates_rad_s"][k]
+        data.ctrl[model.actuator(f"servo{name[1]}").id] = release["joints_rad"][k]
+    mujoco.mj_forward(model, data)
+    return land(model, data, LANDING_S)[0] == "**on feet**"
+
+
+def robust_table():
+    """The 200 touch-downs, in MuJoCo at three contact stiffnesses, beside rapier."""
+    import json
+
+    path = Path(__file__).parent / "touchdown_states.json"
+    releases = json.loads(path.read_text())["releases"]
+    n = len(releases)
+    print(f"\nThe committed robust policy's {n} touch-downs (`touchdown_states.json`), handed to")
+    print("MuJoCo with the exact state and landed for 1.0 s, the servos holding, on its feet:\n")
+    print("| engine, contact | 1 N·m | 2 N·m |")
+    print("|---|---|---|")
+    rapier = [sum(r["rapier"][k]["on_feet"] for r in releases) for k in (0, 1)]
+    print(f"| rapier, 16 substeps, friction 0.8 | {100 * rapier[0] / n:.1f} % | {100 * rapier[1] / n:.1f} % |")
+    for contact_s, timestep, label in ((None, 2e-4, "default (20 ms)"), (0.004, 1e-4, "4 ms"), (0.001, 1e-4, "1 ms")):
+        rates = [sum(robust(t, timestep, contact_s, r) for r in releases) for t in TORQUES]
+        print(f"| MuJoCo, {label} | {100 * rates[0] / n:.1f} % | {100 * rates[1] / n:.1f} % |", flush=True)
 
 
 def main():
@@ -150,6 +200,7 @@ def main():
         runs = [drop("roll", t, 2.0, 1e-4, contact_s) for t in TILTS]
         row = [v for v, _ in runs]
         print(f"| {contact_s * 1e3:g} ms | " + " | ".join(row) + f" | {runs[0][1]:.0f} |", flush=True)
+    robust_table()
     print(f"\nWall time: {time.time() - t0:.1f} s.")
 
 
