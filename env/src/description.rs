@@ -19,44 +19,40 @@
 
 use crate::landing::LandingConfig;
 use crate::model::{ModelError, RobotModel};
+use crate::rapier_robot::yoke_inertia;
 use std::fmt::Write as _;
 
 /// What the description holds beyond the robot itself.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DescriptionConfig {
-    /// Mass of each waist yoke at O, kg: the landing's servo housings
-    /// (`LandingConfig::yoke_mass_kg`, 52 g). The flight's yokes are
-    /// massless; an engine needs some mass, and the contract allows 1e-7 kg.
-    pub yoke_mass_kg: f64,
-    /// The servos' stall torque at the servo shaft, N m, and their PD gains
-    /// at the joint (the landing's).
-    pub stall_torque_nm: f64,
-    pub stiffness_nm_per_rad: f64,
-    pub damping_nms_per_rad: f64,
-    /// The ground's friction.
-    pub friction: f64,
+    /// The landing's settings the descriptions carry: each yoke's mass at O
+    /// (the servo housings, 52 g; the flight's yokes are massless, and the
+    /// contract allows 1e-7 kg for an engine that needs mass), the servos'
+    /// stall torque at the servo shaft and their PD gains at the joint, and
+    /// the ground's friction. Checked by [`LandingConfig::validate`].
+    pub landing: LandingConfig,
     /// Where the robot's front half starts, m above the ground.
     pub height_m: f64,
 }
 
 impl Default for DescriptionConfig {
     fn default() -> Self {
-        let l = LandingConfig::default();
         DescriptionConfig {
-            yoke_mass_kg: l.yoke_mass_kg,
-            stall_torque_nm: l.stall_torque_nm,
-            stiffness_nm_per_rad: l.stiffness_nm_per_rad,
-            damping_nms_per_rad: l.damping_nms_per_rad,
-            friction: l.friction,
+            landing: LandingConfig::default(),
             height_m: 2.0,
         }
     }
 }
 
-/// The yokes' isotropic inertia about O: a 1 cm radius of gyration, as the
-/// rapier robot gives them.
-pub fn yoke_inertia(yoke_mass_kg: f64) -> f64 {
-    yoke_mass_kg * 1e-4
+/// Why a description was refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum DescriptionError {
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error(transparent)]
+    Settings(#[from] crate::landing::LandingError),
+    #[error("height_m = {0} must be in (0, 100] m")]
+    Height(f64),
 }
 
 /// Numbers in full precision (shortest round trip), so the engine reads the
@@ -70,31 +66,11 @@ fn n(x: f64) -> String {
 fn checked(
     model: &RobotModel,
     cfg: &DescriptionConfig,
-) -> Result<crate::dynamics::MassProperties, ModelError> {
+) -> Result<crate::dynamics::MassProperties, DescriptionError> {
     model.validate()?;
-    let positive = |field: &'static str, v: f64, max: f64| {
-        if v > 0.0 && v <= max {
-            Ok(())
-        } else {
-            Err(ModelError::NotPositive {
-                field,
-                value: v,
-                max,
-            })
-        }
-    };
-    positive("yoke_mass_kg", cfg.yoke_mass_kg, 10.0)?;
-    positive("stall_torque_nm", cfg.stall_torque_nm, 1e3)?;
-    positive("stiffness_nm_per_rad", cfg.stiffness_nm_per_rad, 1e6)?;
-    positive("damping_nms_per_rad", cfg.damping_nms_per_rad, 1e4)?;
-    positive("height_m", cfg.height_m, 100.0)?;
-    if !(0.0..=10.0).contains(&cfg.friction) {
-        return Err(ModelError::OutOfRange {
-            field: "friction",
-            value: cfg.friction,
-            min: 0.0,
-            max: 10.0,
-        });
+    cfg.landing.validate()?;
+    if !(cfg.height_m > 0.0 && cfg.height_m <= 100.0) {
+        return Err(DescriptionError::Height(cfg.height_m));
     }
     Ok(crate::dynamics::MassProperties::new(model))
 }
@@ -106,7 +82,7 @@ pub fn mjcf(
     model: &RobotModel,
     cfg: &DescriptionConfig,
     provenance: &str,
-) -> Result<String, ModelError> {
+) -> Result<String, DescriptionError> {
     let mp = checked(model, cfg)?;
     let (hh, rr) = (mp.torso_length, mp.torso_radius);
     let (r, h) = (mp.leg_radius, mp.leg_length);
@@ -115,7 +91,10 @@ pub fn mjcf(
     let legs_range = model.limits.leg_swing_rad;
     let bend_range = model.limits.waist_bend_rad;
     let gear = model.servos.leg_gear_ratio;
-    let (y, yi) = (cfg.yoke_mass_kg, yoke_inertia(cfg.yoke_mass_kg));
+    let (y, yi) = (
+        cfg.landing.yoke_mass_kg,
+        yoke_inertia(cfg.landing.yoke_mass_kg),
+    );
     let torso = |name: &str| {
         format!(
             r#"<inertial pos="{} 0 0" mass="{}" diaginertia="{} {} {}"/>
@@ -205,7 +184,7 @@ pub fn mjcf(
 </body>
 </body>
 </worldbody>"#,
-        fr = n(cfg.friction),
+        fr = n(cfg.landing.friction),
         z = n(cfg.height_m),
         front = torso("front_torso"),
         fore = legs("fore_legs", "q2"),
@@ -218,17 +197,17 @@ pub fn mjcf(
     // (the legs' through their gear, joint rate = servo rate / gear).
     let _ = writeln!(s, "<actuator>");
     for (servo, joint, limit) in [
-        (2, "q2", cfg.stall_torque_nm * gear),
-        (3, "q3", cfg.stall_torque_nm * gear),
-        (5, "q5", cfg.stall_torque_nm),
-        (7, "q7", cfg.stall_torque_nm),
-        (9, "q9", cfg.stall_torque_nm),
+        (2, "q2", cfg.landing.stall_torque_nm * gear),
+        (3, "q3", cfg.landing.stall_torque_nm * gear),
+        (5, "q5", cfg.landing.stall_torque_nm),
+        (7, "q7", cfg.landing.stall_torque_nm),
+        (9, "q9", cfg.landing.stall_torque_nm),
     ] {
         let _ = writeln!(
             s,
             r#"<position name="servo{servo}" joint="{joint}" kp="{}" kv="{}" forcerange="{} {}"/>"#,
-            n(cfg.stiffness_nm_per_rad),
-            n(cfg.damping_nms_per_rad),
+            n(cfg.landing.stiffness_nm_per_rad),
+            n(cfg.landing.damping_nms_per_rad),
             n(-limit),
             n(limit)
         );
@@ -245,14 +224,17 @@ pub fn urdf(
     model: &RobotModel,
     cfg: &DescriptionConfig,
     provenance: &str,
-) -> Result<String, ModelError> {
+) -> Result<String, DescriptionError> {
     let mp = checked(model, cfg)?;
     let (hh, rr) = (mp.torso_length, mp.torso_radius);
     let (r, h) = (mp.leg_radius, mp.leg_length);
     let (ti, li) = (mp.inertia_body[0], mp.inertia_body[2]);
     let gear = model.servos.leg_gear_ratio;
     let rate = model.servos.rate_limit_rad_s;
-    let (y, yi) = (cfg.yoke_mass_kg, yoke_inertia(cfg.yoke_mass_kg));
+    let (y, yi) = (
+        cfg.landing.yoke_mass_kg,
+        yoke_inertia(cfg.landing.yoke_mass_kg),
+    );
     let inertial = |x: f64, z: f64, m: f64, i: nalgebra::Vector3<f64>| {
         format!(
             r#"<inertial><origin xyz="{} 0 {}"/><mass value="{}"/><inertia ixx="{}" ixy="0" ixz="0" iyy="{}" iyz="0" izz="{}"/></inertial>"#,
@@ -382,7 +364,7 @@ pub fn urdf(
     for (name, kind, parent, child, xyz, rpy, axis, servo, limits) in joints {
         // The servo's rate limit and stall torque, at the joint.
         let g = if servo < 2 { gear } else { 1.0 };
-        let (effort, velocity) = (cfg.stall_torque_nm * g, rate[servo] / g);
+        let (effort, velocity) = (cfg.landing.stall_torque_nm * g, rate[servo] / g);
         let limit = match limits {
             Some([lo, hi]) => format!(
                 r#"<limit lower="{}" upper="{}" effort="{}" velocity="{}"/>"#,
@@ -498,14 +480,20 @@ mod tests {
             (
                 "yoke_mass_kg",
                 DescriptionConfig {
-                    yoke_mass_kg: 0.0,
+                    landing: LandingConfig {
+                        yoke_mass_kg: 0.0,
+                        ..Default::default()
+                    },
                     ..Default::default()
                 },
             ),
             (
                 "friction",
                 DescriptionConfig {
-                    friction: f64::NAN,
+                    landing: LandingConfig {
+                        friction: f64::NAN,
+                        ..Default::default()
+                    },
                     ..Default::default()
                 },
             ),

@@ -48,13 +48,6 @@ pub enum ModelError {
         extreme: &'static str,
         cause: Box<ModelError>,
     },
-    /// A quantity that must be positive and at most `max`.
-    #[error("{field} = {} must be > 0 and at most {}", readable(*value), readable(*max))]
-    NotPositive {
-        field: &'static str,
-        value: f64,
-        max: f64,
-    },
     /// A value outside the range the model's geometry allows.
     #[error("{field} = {} is outside [{}, {}]", readable(*value), readable(*min), readable(*max))]
     OutOfRange {

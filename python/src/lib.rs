@@ -450,11 +450,18 @@ fn obs_array<'py>(py: Python<'py>, flat: &[f32]) -> PyResult<Bound<'py, PyArray2
     PyArray1::from_slice(py, flat).reshape([flat.len() / OBS_DIM, OBS_DIM])
 }
 
-/// The description config of the Python functions.
-fn description_config(yoke_mass_kg: Option<f64>) -> cat_env::description::DescriptionConfig {
+/// The description config of the Python functions: the defaults, with the
+/// yoke mass and the servos' stall torque given.
+fn description_config(
+    yoke_mass_kg: Option<f64>,
+    stall_torque_nm: Option<f64>,
+) -> cat_env::description::DescriptionConfig {
     let mut cfg = cat_env::description::DescriptionConfig::default();
     if let Some(y) = yoke_mass_kg {
-        cfg.yoke_mass_kg = y;
+        cfg.landing.yoke_mass_kg = y;
+    }
+    if let Some(t) = stall_torque_nm {
+        cfg.landing.stall_torque_nm = t;
     }
     cfg
 }
@@ -468,11 +475,12 @@ fn description_provenance(function: &str) -> String {
 }
 
 /// The robot as MJCF text (`cat_env::description::mjcf`): the paper robot,
-/// its yokes at `yoke_mass_kg` each (the landing's 52 g by default).
+/// its yokes at `yoke_mass_kg` each (the landing's 52 g by default), its
+/// servos' stall torque `stall_torque_nm` at the servo shaft (1 N m).
 #[pyfunction]
-#[pyo3(signature = (yoke_mass_kg = None))]
-fn mjcf(yoke_mass_kg: Option<f64>) -> PyResult<String> {
-    let cfg = description_config(yoke_mass_kg);
+#[pyo3(signature = (yoke_mass_kg = None, stall_torque_nm = None))]
+fn mjcf(yoke_mass_kg: Option<f64>, stall_torque_nm: Option<f64>) -> PyResult<String> {
+    let cfg = description_config(yoke_mass_kg, stall_torque_nm);
     let provenance = description_provenance("catrobot.mjcf");
     cat_env::description::mjcf(&RobotModel::paper(), &cfg, &provenance)
         .map_err(|e| PyValueError::new_err(e.to_string()))
@@ -480,9 +488,9 @@ fn mjcf(yoke_mass_kg: Option<f64>) -> PyResult<String> {
 
 /// The robot as URDF text (`cat_env::description::urdf`), as [`mjcf`].
 #[pyfunction]
-#[pyo3(signature = (yoke_mass_kg = None))]
-fn urdf(yoke_mass_kg: Option<f64>) -> PyResult<String> {
-    let cfg = description_config(yoke_mass_kg);
+#[pyo3(signature = (yoke_mass_kg = None, stall_torque_nm = None))]
+fn urdf(yoke_mass_kg: Option<f64>, stall_torque_nm: Option<f64>) -> PyResult<String> {
+    let cfg = description_config(yoke_mass_kg, stall_torque_nm);
     let provenance = description_provenance("catrobot.urdf");
     cat_env::description::urdf(&RobotModel::paper(), &cfg, &provenance)
         .map_err(|e| PyValueError::new_err(e.to_string()))

@@ -17,7 +17,6 @@ half.
 writes the robust policy's touch-downs that the last table lands.
 """
 
-import re
 import sys
 import time
 from pathlib import Path
@@ -35,21 +34,16 @@ LANDING_S = 1.0
 
 
 def model_with(stall_torque_nm, timestep, contact_s=None, mjcf=None):
-    xml = (mjcf or catrobot.mjcf()).replace('timestep="0.0002"', f'timestep="{timestep!r}"')
+    """The robot of `mjcf` (default: `catrobot.mjcf` at this stall torque) at
+    MuJoCo step `timestep`, every contact's time constant `contact_s` when given."""
+    xml = mjcf or catrobot.mjcf(stall_torque_nm=stall_torque_nm)
+    xml = xml.replace('timestep="0.0002"', f'timestep="{timestep!r}"')
     if contact_s is not None:
         # Every contact's time constant overridden (MuJoCo's default: 20 ms).
         xml = xml.replace(
             'integrator="implicitfast"/>',
             f'integrator="implicitfast" o_solref="{contact_s!r} 1"><flag override="enable"/></option>',
         )
-    gear = 0.607
-
-    def limit(m):
-        joint = m.group(2)
-        tau = stall_torque_nm * (gear if joint in ("q2", "q3") else 1.0)
-        return f'<position name="{m.group(1)}" joint="{joint}" kp="20.0" kv="0.3" forcerange="{-tau!r} {tau!r}"/>'
-
-    xml = re.sub(r'<position name="(servo\d)" joint="(q\d)"[^/]*/>', limit, xml)
     return mujoco.MjModel.from_xml_string(xml)
 
 
@@ -132,7 +126,7 @@ def robust(stall_torque_nm, timestep, contact_s, release):
     """One of the robust policy's touch-downs (touchdown_states.json), handed
     to MuJoCo with its exact state and landed for 1.0 s, the servos holding
     the touch-down angles. Returns whether it ends on its feet."""
-    model = model_with(stall_torque_nm, timestep, contact_s, release["mjcf"])
+    model = model_with(stall_torque_nm, timestep, contact_s, release["mjcf"][f"{stall_torque_nm:g}"])
     data = mujoco.MjData(model)
     rot = np.array(release["rotation"])
     quat = np.zeros(4)

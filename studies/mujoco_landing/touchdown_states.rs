@@ -1,7 +1,8 @@
 //! The committed robust policy's touch-downs, for landing them in MuJoCo:
 //! 200 robust releases (`policies eval --preset robust --seed 12345`'s
 //! first 200), each flown by `results/train_robust/policy` to touch-down.
-//! For each, a JSON object holds the release's own robot as MJCF, the exact
+//! For each, a JSON object holds the release's own robot as MJCF (at 1 and
+//! 2 N·m of servo stall torque), the exact
 //! state at touch-down (the front torso's origin, rotation and velocities in
 //! the world, the joint angles and rates) and rapier's verdict 1.0 s later
 //! at 1 and 2 N·m, servos holding. `run.py --robust` lands them in MuJoCo.
@@ -55,11 +56,15 @@ fn main() -> anyhow::Result<()> {
                     "rest_tilt_deg": [r.rest_tilt_front_deg, r.rest_tilt_back_deg],
                 }));
             }
-            let mjcf = cat_env::description::mjcf(
-                &model,
-                &cat_env::description::DescriptionConfig::default(),
-                &format!("release {i} of the robust preset, seed {SEED}"),
-            )?;
+            // The release's own robot, at each stall torque.
+            let mut mjcf = serde_json::Map::new();
+            for stall in [1.0, 2.0] {
+                let mut description = cat_env::description::DescriptionConfig::default();
+                description.landing.stall_torque_nm = stall;
+                let provenance = format!("release {i} of the robust preset, seed {SEED}");
+                let xml = cat_env::description::mjcf(&model, &description, &provenance)?;
+                mjcf.insert(format!("{stall}"), xml.into());
+            }
             let summary = f.summary();
             Ok(serde_json::json!({
                 "release": i,

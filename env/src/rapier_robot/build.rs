@@ -113,7 +113,7 @@ impl RapierRobot {
         }
         ref_pose[BACK_YOKE] = Isometry3::rotation(Vector3::z() * std::f64::consts::PI);
 
-        let yoke_inertia = cfg.yoke_mass_kg * 1e-4; // a 1 cm radius of gyration
+        let yoke_inertia = super::yoke_inertia(cfg.yoke_mass_kg);
         let mut mass = [cfg.yoke_mass_kg; 6];
         let mut inertia = [Vector3::repeat(yoke_inertia); 6];
         mass[..4].copy_from_slice(&mp.mass);

@@ -44,6 +44,13 @@ mod state;
 
 pub use prescribed::rapier_flip;
 
+/// A waist yoke's isotropic inertia about the waist point, kg m²: a 1 cm
+/// radius of gyration (the servo housing), in rapier and in the exported
+/// descriptions alike.
+pub fn yoke_inertia(yoke_mass_kg: f64) -> f64 {
+    yoke_mass_kg * 1e-4
+}
+
 /// rapier body index of the front yoke Yf (after the four of [`BODY_NAMES`](crate::dynamics::BODY_NAMES)).
 pub const FRONT_YOKE: usize = 4;
 /// rapier body index of the back yoke Yb.

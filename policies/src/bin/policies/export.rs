@@ -195,7 +195,7 @@ pub fn run_model(args: ModelArgs) -> Result<()> {
     };
     let mut cfg = cat_env::description::DescriptionConfig::default();
     if let Some(y) = args.yoke_mass_kg {
-        cfg.yoke_mass_kg = y;
+        cfg.landing.yoke_mass_kg = y;
     }
     let from = args
         .model
