@@ -141,14 +141,14 @@ impl Targets {
         let inputs = policy.actor_input(&demos.obs[0]).len();
         let x = demos
             .obs
-            .iter()
-            .flat_map(|o| policy.actor_input(o))
+            .par_iter()
+            .flat_map_iter(|o| policy.actor_input(o))
             .collect();
         let y = demos
             .obs
-            .iter()
+            .par_iter()
             .zip(&demos.actions)
-            .flat_map(|(o, a)| {
+            .flat_map_iter(|(o, a)| {
                 let sign = policy.canonical(o).1;
                 std::array::from_fn::<f32, ACT_DIM, _>(|j| sign[j] * a[j])
             })

@@ -490,7 +490,10 @@ impl Trainer {
             .as_ref()
             .map_or(0.0, |im| im.weight().at(update, updates));
         let imitation = match &self.demos {
-            Some(d) if weight > 0.0 => Some((Targets::of(&self.policy()?, d), weight)),
+            Some(d) if weight > 0.0 => {
+                let policy = self.policy()?;
+                Some((self.learner.install(|| Targets::of(&policy, d)), weight))
+            }
             _ => None,
         };
         let mut n_mb = 0.0f64;
@@ -504,26 +507,40 @@ impl Trainer {
                 // mean weighted by its share of the rows), and so is its
                 // gradient: summed in shard order, the same for any thread count.
                 let shards = shard_rows(chunk, ppo.learner_shards);
+                let demo_rows: Vec<usize> = match &imitation {
+                    Some((targets, _)) => (0..IMITATION_ROWS)
+                        .map(|_| self.rng.random_range(0..targets.rows()))
+                        .collect(),
+                    None => Vec::new(),
+                };
                 let net = &self.net;
-                let outs: Vec<ShardOut> = self.learner.install(|| {
-                    shards
-                        .par_iter()
-                        .enumerate()
-                        .map(|(k, (rows, w))| {
-                            let m = Shard::gather(buf, &adv, norm, &returns, rows)?;
-                            shard_loss(net, &m, *w, k == 0, &ppo)
-                        })
-                        .collect::<Result<_>>()
-                })?;
+                // The shards and the demonstrations' term run side by side.
+                let (outs, demo) = self.learner.install(|| {
+                    rayon::join(
+                        || {
+                            shards
+                                .par_iter()
+                                .enumerate()
+                                .map(|(k, (rows, w))| {
+                                    let m = Shard::gather(buf, &adv, norm, &returns, rows)?;
+                                    shard_loss(net, &m, *w, k == 0, &ppo)
+                                })
+                                .collect::<Result<Vec<ShardOut>>>()
+                        },
+                        || {
+                            imitation
+                                .as_ref()
+                                .map(|(targets, weight)| targets.loss(net, &demo_rows, *weight))
+                                .transpose()
+                        },
+                    )
+                });
+                let (outs, demo) = (outs?, demo?);
                 let mut grads = outs[0].grads.clone();
                 for o in &outs[1..] {
                     add_gradients(&mut grads, &o.grads);
                 }
-                if let Some((targets, weight)) = &imitation {
-                    let rows: Vec<usize> = (0..IMITATION_ROWS)
-                        .map(|_| self.rng.random_range(0..targets.rows()))
-                        .collect();
-                    let (loss, g) = self.learner.install(|| targets.loss(net, &rows, *weight))?;
+                if let Some((loss, g)) = demo {
                     s.imitation_loss += loss;
                     add_gradients(&mut grads, &g);
                 }

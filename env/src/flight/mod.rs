@@ -238,6 +238,8 @@ struct StepResult {
     attitude: Quaternion<f64>,
     work_abs: [f64; 5],
     work_signed: [f64; 5],
+    /// The servo power at the step's end, W (exact at the end when L = 0).
+    power_end: [f64; 5],
 }
 
 impl Flight {
@@ -447,11 +449,14 @@ impl Flight {
         let t_seg = self.time;
         self.elapsed_in_segment = 0.0;
         let mut shape0 = self.shape;
+        // With L = 0, ω depends on the shape alone, so a step's last power
+        // is the next one's first.
+        let mut p_start = None;
         for k in 0..n {
             let tau0 = k as f64 * h;
             let mid = self.shape_at(start, accel, tau0 + 0.5 * h);
             let end = self.shape_at(start, accel, tau0 + h);
-            let step = self.rk4(&self.attitude, &shape0, &mid, &end, h);
+            let step = self.rk4(&self.attitude, &shape0, &mid, &end, h, p_start);
             if self.cfg.ground {
                 let t1 = t_seg + tau0 + h;
                 let (z, _) = self.lowest_point(&step.attitude, &end, t1);
@@ -460,6 +465,7 @@ impl Flight {
                     return;
                 }
             }
+            p_start = self.l_is_zero.then_some(step.power_end);
             self.commit(step, end, t_seg + tau0 + h);
             self.elapsed_in_segment = tau0 + h;
             shape0 = end;
@@ -496,6 +502,7 @@ impl Flight {
     }
 
     /// One classical RK4 step of the attitude and the servo work over `h`.
+    /// `p_start`, when given, is the servo power at `s0` (W), known already.
     fn rk4(
         &self,
         q0: &Quaternion<f64>,
@@ -503,6 +510,7 @@ impl Flight {
         s_mid: &ShapeFrame,
         s1: &ShapeFrame,
         h: f64,
+        p_start: Option<[f64; 5]>,
     ) -> StepResult {
         let deriv = |q: &Quaternion<f64>, w: &Vector3<f64>| q * Quaternion::from_imag(*w) * 0.5;
         let w1 = self.omega(q0, s0);
@@ -517,7 +525,7 @@ impl Flight {
         let w4 = self.omega(&q4, s1);
         let k4 = deriv(&q4, &w4);
         let q = (q0 + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)).normalize();
-        let p1 = s0.inverse_dynamics(&self.mp, &w1).power;
+        let p1 = p_start.unwrap_or_else(|| s0.inverse_dynamics(&self.mp, &w1).power);
         let p2 = s_mid.inverse_dynamics(&self.mp, &w2).power;
         let p3 = if self.l_is_zero {
             p2
@@ -535,6 +543,7 @@ impl Flight {
             attitude: q,
             work_abs,
             work_signed,
+            power_end: p4,
         }
     }
 

@@ -38,7 +38,7 @@ impl Flight {
         let eval = |me: &Self, dt: f64| {
             let mid = me.shape_at(start, accel, tau0 + 0.5 * dt);
             let end = me.shape_at(start, accel, tau0 + dt);
-            let step = me.rk4(&me.attitude, shape0, &mid, &end, dt);
+            let step = me.rk4(&me.attitude, shape0, &mid, &end, dt, None);
             let (z, body) = me.lowest_point(&step.attitude, &end, t_seg + tau0 + dt);
             (z, body, step, end)
         };
