@@ -53,6 +53,9 @@ pub enum DescriptionError {
     Settings(#[from] crate::landing::LandingError),
     #[error("height_m = {0} must be in (0, 100] m")]
     Height(f64),
+    /// The descriptions carry the rigid legs only.
+    #[error("the model has a landing gear ([gear]), which the MJCF and URDF descriptions do not carry: export the robot without it")]
+    Gear,
 }
 
 /// Numbers in full precision (shortest round trip), so the engine reads the
@@ -68,6 +71,9 @@ fn checked(
     cfg: &DescriptionConfig,
 ) -> Result<crate::dynamics::MassProperties, DescriptionError> {
     model.validate()?;
+    if model.gear.is_some() {
+        return Err(DescriptionError::Gear);
+    }
     cfg.landing.validate()?;
     if !(cfg.height_m > 0.0 && cfg.height_m <= 100.0) {
         return Err(DescriptionError::Height(cfg.height_m));

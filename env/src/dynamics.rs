@@ -53,6 +53,11 @@ pub struct MassProperties {
     pub leg_radius: f64,
     /// Leg length h, m.
     pub leg_length: f64,
+    /// Distance of a leg pair's centre of mass from its pivot along d, m
+    /// (h/2 without a gear).
+    pub leg_com_m: f64,
+    /// The landing gear, whose feet rest on their stops in flight.
+    pub gear: Option<crate::gear::LandingGear>,
 }
 
 impl MassProperties {
@@ -62,16 +67,17 @@ impl MassProperties {
             model.torso.radius_m,
             model.torso.length_m,
         );
-        let (m_l, r, h) = (model.legs.mass_kg, model.legs.radius_m, model.legs.length_m);
+        let (r, h) = (model.legs.radius_m, model.legs.length_m);
         let torso = Vector3::new(
             0.5 * m_t * rr * rr,
             m_t * (3.0 * rr * rr + hh * hh) / 12.0,
             m_t * (3.0 * rr * rr + hh * hh) / 12.0,
         );
-        // Two cylinders of m/2 at ±(R − r) along y_L.
-        let off2 = (rr - r) * (rr - r);
-        let trans = m_l * (3.0 * r * r + h * h) / 12.0;
-        let legs = Vector3::new(trans + m_l * off2, trans, 0.5 * m_l * r * r + m_l * off2);
+        // Two cylinders of m/2 at ±(R − r) along y_L, with the gear's
+        // crossbar and feet when there is one.
+        let leg = crate::gear::leg_mass(model);
+        let m_l = leg.mass_kg;
+        let legs = Vector3::from(leg.inertia);
         MassProperties {
             mass: [m_t, m_t, m_l, m_l],
             total_mass: 2.0 * (m_t + m_l),
@@ -80,6 +86,8 @@ impl MassProperties {
             torso_radius: rr,
             leg_radius: r,
             leg_length: h,
+            leg_com_m: leg.com_from_pivot_m,
+            gear: model.gear,
         }
     }
 }
@@ -206,7 +214,7 @@ fn half(
     let nu_dot_l = nu_dot_t + qdd_s * axis_l + qd_s * nu_t.cross(&axis_l);
     let pivot = (mp.torso_length - mp.leg_radius) * x_t - (mp.torso_radius + mp.leg_radius) * z_t;
     let (vel_p, acc_p) = fixed_vector_motion(&pivot, &nu_t, &nu_dot_t);
-    let lever = -0.5 * mp.leg_length * rot_l.column(2).into_owned();
+    let lever = -mp.leg_com_m * rot_l.column(2).into_owned();
     let (vel_lv, acc_lv) = fixed_vector_motion(&lever, &nu_l, &nu_dot_l);
     let inertia = |rot: &Matrix3<f64>, i: usize| {
         rot * Matrix3::from_diagonal(&mp.inertia_body[i]) * rot.transpose()

@@ -26,7 +26,7 @@ use crate::flight::Flight;
 use crate::rapier_robot::{RapierRobot, RapierRobotConfig, RAPIER_FRAME_S};
 use crate::sensors::ObservedState;
 use crate::servo::JointState;
-use nalgebra::{Matrix5, Vector3, Vector5};
+use nalgebra::{DMatrix, DVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 pub use crate::rapier_robot::LandingError;
@@ -66,6 +66,11 @@ pub struct LandingConfig {
     pub damping_nms_per_rad: f64,
     pub friction: f64,
     pub restitution: f64,
+    /// Natural frequency of rapier's contact regularisation, Hz: rapier
+    /// makes each contact a spring of this frequency on the mass it stops
+    /// (30 Hz, rapier's default). A light foot needs a stiffer contact than
+    /// the rigid legs do: `docs/landing.md` has the outcomes against it.
+    pub contact_hz: f64,
     pub servos: LandingServos,
     /// Both halves within this tilt at the end count as upright, degrees.
     pub rest_tilt_deg: f64,
@@ -92,6 +97,7 @@ impl Default for LandingConfig {
             damping_nms_per_rad: 0.3,
             friction: 0.8,
             restitution: 0.0,
+            contact_hz: 30.0,
             servos: LandingServos::Hold,
             rest_tilt_deg: 30.0,
             rest_speed_m_s: 0.05,
@@ -110,7 +116,13 @@ impl LandingConfig {
             )))
         };
         let within = |v: f64, lo: f64, hi: f64| (lo..=hi).contains(&v);
-        let checks: [(&str, f64, bool, &str); 11] = [
+        let checks: [(&str, f64, bool, &str); 12] = [
+            (
+                "contact_hz",
+                self.contact_hz,
+                within(self.contact_hz, 1.0, 1e5),
+                "in [1, 1e5] Hz",
+            ),
             (
                 "duration_s",
                 self.duration_s,
@@ -197,6 +209,7 @@ impl LandingConfig {
             ground: true,
             friction: self.friction,
             restitution: self.restitution,
+            contact_hz: self.contact_hz,
         }
     }
 }
@@ -227,8 +240,12 @@ pub struct LandingReport {
     pub duration_s: f64,
     /// rapier step, s.
     pub step_s: f64,
-    /// Bodies on the ground at the end, as [`BODY_NAMES`].
+    /// Bodies on the ground at the end, as [`BODY_NAMES`] (a foot counts as its leg).
     pub resting_on: [bool; 4],
+    /// Largest foot compression, m (0 without a gear).
+    pub peak_stroke_m: f64,
+    /// Whether the whole robot left the ground again after its first contact.
+    pub bounced: bool,
 }
 
 /// The landing at one rapier step.
@@ -274,6 +291,11 @@ pub struct Landing {
     ke_guard: f64,
     trace: Vec<LandingSample>,
     touching: [bool; 4],
+    /// Largest foot compression so far, m.
+    peak_stroke: f64,
+    /// Whether the robot has touched the ground in rapier yet, and left it since.
+    touched: bool,
+    bounced: bool,
 }
 
 impl Landing {
@@ -324,6 +346,9 @@ impl Landing {
             ke_guard: 10.0 * robot_ke + 10.0,
             trace: Vec::new(),
             touching: [false; 4],
+            peak_stroke: 0.0,
+            touched: false,
+            bounced: false,
         })
     }
 
@@ -377,16 +402,32 @@ impl Landing {
         // predicted with the joints' inverse inertia, so that stiff servos on
         // light links (the yokes: at a straight waist the twist servos 5 and 9
         // can turn them alone) cannot ring up.
-        let mut explicit = Vector5::zeros();
+        // The gear's feet likewise: F = −(P + k u) − c u̇ on each foot's
+        // coordinate u (positive pushes it in), on the end-of-step state
+        // predicted with the feet on the ground held there.
+        let u = self.robot.foot_compression_m();
+        let ud = self.robot.foot_rates_m_s();
+        let nf = u.len();
+        let pd = k * dt * dt + c * dt;
+        let mut explicit = DVector::zeros(5 + nf);
+        let mut gain = DVector::from_element(5 + nf, pd);
         for j in 0..5 {
             let r = &self.servo_ref[j];
             explicit[j] = k * (r.angle - q[j] - dt * qd[j]) + c * (r.rate - qd[j]);
         }
+        if let Some(g) = self.robot.gear() {
+            let (kf, cf) = (g.spring_n_per_m, g.damping_ns_per_m);
+            for f in 0..nf {
+                explicit[5 + f] = -g.preload_n - kf * (u[f] + dt * ud[f]) - cf * ud[f];
+                gain[5 + f] = kf * dt * dt + cf * dt;
+            }
+        }
+        let pinned = self.robot.feet_on_ground();
         let implicit = self
             .robot
-            .joint_inverse_inertia()
+            .internal_inverse_inertia(&pinned)
             .and_then(|b| {
-                (Matrix5::identity() + (k * dt * dt + c * dt) * b)
+                (DMatrix::identity(5 + nf, 5 + nf) + DMatrix::from_diagonal(&gain) * b)
                     .lu()
                     .solve(&explicit)
             })
@@ -394,8 +435,15 @@ impl Landing {
         let tau: [f64; 5] = std::array::from_fn(|j| {
             implicit[j].clamp(-self.torque_limits[j], self.torque_limits[j])
         });
+        let foot_force: Vec<f64> = (0..nf).map(|f| implicit[5 + f]).collect();
         self.robot.set_joint_torques(&tau);
+        if nf > 0 {
+            self.robot.set_foot_forces(&foot_force);
+        }
         self.robot.step();
+        for &uf in &self.robot.foot_compression_m() {
+            self.peak_stroke = self.peak_stroke.max(uf);
+        }
         let qd_before = qd;
         let qd = self.robot.joint_rates();
         let q = self.robot.joint_angles();
@@ -428,6 +476,13 @@ impl Landing {
                 kinetic_energy_j: self.robot.kinetic_energy(),
                 poses: self.robot.body_poses(),
             });
+        }
+        let any = touching.iter().any(|&t| t);
+        if any {
+            self.touched = true;
+        } else if self.touched {
+            // In the air again after the first contact.
+            self.bounced = true;
         }
         self.touching = touching;
         // Nothing but the servos adds mechanical energy after touch-down, and
@@ -518,6 +573,8 @@ impl Landing {
             duration_s: self.robot.time_s(),
             step_s: self.robot.step_s(),
             resting_on: self.touching,
+            peak_stroke_m: self.peak_stroke,
+            bounced: self.bounced,
         }
     }
 }

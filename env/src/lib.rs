@@ -6,6 +6,7 @@
 //!
 //! The physics:
 //! * [`model`]: the robot as data (TOML, validation).
+//! * [`gear`]: the landing gear: sprung, damped feet on a crossbar, and the legs' mass with it.
 //! * [`servo`]: the servo model (rate commands, acceleration and joint limits), solved exactly.
 //! * [`dynamics`]: kinematics, locked inertia, shape momentum, inverse dynamics.
 //! * [`flight`]: release to touch-down: the integrator, energy, touch-down.
@@ -29,6 +30,7 @@ pub mod description;
 mod draw;
 pub mod dynamics;
 pub mod flight;
+pub mod gear;
 pub mod io;
 pub mod landing;
 pub mod metrics;
@@ -48,6 +50,7 @@ pub use cat_env::{
     TracePoint,
 };
 pub use flight::{Energy, Flight, FlightConfig, FlightError, FlightSummary, Release, TouchDown};
+pub use gear::LandingGear;
 pub use landing::{Landing, LandingConfig, LandingError, LandingReport, LandingServos};
 pub use model::RobotModel;
 pub use nalgebra;

@@ -59,6 +59,9 @@ pub enum ModelError {
     /// The TOML text could not be parsed (unknown keys are refused here, by name).
     #[error("robot model TOML: {0}")]
     Toml(String),
+    /// A landing gear that no robot could carry (the message names the field).
+    #[error("{0}")]
+    Gear(String),
     /// The file could not be read or written.
     #[error("robot model file {path}: {message}")]
     Io { path: String, message: String },
@@ -126,6 +129,9 @@ pub struct RobotModel {
     pub legs: Cylinder,
     pub servos: Servos,
     pub limits: JointLimits,
+    /// The landing gear ([`crate::gear`]); none on `docs/model.md`'s robot.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gear: Option<crate::gear::LandingGear>,
 }
 
 impl Default for RobotModel {
@@ -157,12 +163,22 @@ impl RobotModel {
                 leg_swing_rad: [0.0, FRAC_PI_2],
                 waist_bend_rad: [0.0, PI],
             },
+            gear: None,
         }
     }
 
-    /// Total mass, kg.
+    /// The reference robot with the default landing gear
+    /// ([`crate::gear::LandingGear::default_design`]).
+    pub fn with_gear() -> Self {
+        RobotModel {
+            gear: Some(crate::gear::LandingGear::default_design()),
+            ..Self::paper()
+        }
+    }
+
+    /// Total mass, kg (the landing gear's included).
     pub fn total_mass_kg(&self) -> f64 {
-        2.0 * (self.torso.mass_kg + self.legs.mass_kg)
+        2.0 * (self.torso.mass_kg + crate::gear::leg_mass(self).mass_kg)
     }
 
     /// Gear ratio of each servo (servo rate / joint rate), order 2, 3, 5, 7, 9.
@@ -279,6 +295,9 @@ impl RobotModel {
                     upper: hi,
                 });
             }
+        }
+        if let Some(gear) = &self.gear {
+            gear.validate(self)?;
         }
         Ok(())
     }

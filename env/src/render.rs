@@ -32,13 +32,18 @@ pub struct Cylinder {
     pub body: usize,
 }
 
-/// The robot's six cylinders at `poses`: each torso half along its body's x
+/// The robot's cylinders at `poses`: each torso half along its body's x
 /// axis, centred on its centre of mass; each leg pair two legs along the
 /// leg body's z axis, at ±(R − r) along its y axis (as the flight's
-/// touch-down test and the rapier colliders place them).
-pub fn cylinders(model: &RobotModel, poses: &BodyPoses) -> [Cylinder; 6] {
+/// touch-down test and the rapier colliders place them). With a landing gear
+/// each pair also has its crossbar and its two feet (short, wide cylinders
+/// for the balls), on their stops; the legs' poses are then the flight's
+/// (the centre of mass of legs, crossbar and feet).
+pub fn cylinders(model: &RobotModel, poses: &BodyPoses) -> Vec<Cylinder> {
     let (rt, lt) = (model.torso.radius_m, model.torso.length_m);
     let (rl, ll) = (model.legs.radius_m, model.legs.length_m);
+    // The legs' pose is their centre of mass, c from the pivot along d = −z.
+    let c = crate::gear::leg_mass(model).com_from_pivot_m;
     let torso = |i: usize| Cylinder {
         centre: poses[i].0,
         axis: poses[i].1.column(0).into_owned(),
@@ -47,23 +52,50 @@ pub fn cylinders(model: &RobotModel, poses: &BodyPoses) -> [Cylinder; 6] {
         body: i,
     };
     let leg = |i: usize, s: f64| {
-        let (c, r) = poses[i];
+        let (p, r) = poses[i];
+        let centre = match model.gear {
+            None => p,
+            Some(_) => p + (c - 0.5 * ll) * r.column(2),
+        };
         Cylinder {
-            centre: c + s * (rt - rl) * r.column(1),
+            centre: centre + s * (rt - rl) * r.column(1),
             axis: r.column(2).into_owned(),
             half_length_m: 0.5 * ll,
             radius_m: rl,
             body: i,
         }
     };
-    [
+    let mut out = vec![
         torso(FRONT),
         torso(BACK),
         leg(2, -1.0),
         leg(2, 1.0),
         leg(3, -1.0),
         leg(3, 1.0),
-    ]
+    ];
+    if let Some(g) = &model.gear {
+        for i in [2, 3] {
+            let (p, r) = poses[i];
+            let (z, y) = (r.column(2).into_owned(), r.column(1).into_owned());
+            out.push(Cylinder {
+                centre: p - (ll - c) * z,
+                axis: y,
+                half_length_m: g.foot_offset_m,
+                radius_m: crate::flight::CROSSBAR_RADIUS_M,
+                body: i,
+            });
+            for s in [-1.0, 1.0] {
+                out.push(Cylinder {
+                    centre: p - (g.foot_reach_m(ll) - c) * z + s * g.foot_offset_m * y,
+                    axis: y,
+                    half_length_m: 0.7 * g.foot_radius_m,
+                    radius_m: g.foot_radius_m,
+                    body: i,
+                });
+            }
+        }
+    }
+    out
 }
 
 /// A pinhole camera.

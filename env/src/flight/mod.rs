@@ -28,7 +28,7 @@ use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 mod state;
 mod touchdown;
 
-pub use touchdown::TouchDown;
+pub use touchdown::{TouchDown, CROSSBAR_RADIUS_M};
 
 /// Gravity, m/s² (world z up).
 pub const GRAVITY: f64 = 9.81;

@@ -7,6 +7,9 @@ use crate::dynamics::{ShapeFrame, BACK, BODY_NAMES, FRONT};
 use crate::servo::JointState;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
+/// Radius of the gear's crossbar (a rod across the legs' tips), m: collision only.
+pub const CROSSBAR_RADIUS_M: f64 = 0.005;
+
 /// The moment of touch-down.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TouchDown {
@@ -110,12 +113,33 @@ impl Flight {
                 let axis = rot * b.rot.column(2);
                 let side = (mp.torso_radius - mp.leg_radius) * b.rot.column(1).into_owned();
                 let l = 0.5 * mp.leg_length;
-                cyl_low(&(b.com + side), &axis, l, mp.leg_radius).min(cyl_low(
-                    &(b.com - side),
+                // The legs' own centre: their centre of mass without a gear.
+                let centre = match &mp.gear {
+                    None => b.com,
+                    Some(_) => b.com + (mp.leg_com_m - l) * b.rot.column(2),
+                };
+                let legs = cyl_low(&(centre + side), &axis, l, mp.leg_radius).min(cyl_low(
+                    &(centre - side),
                     &axis,
                     l,
                     mp.leg_radius,
-                ))
+                ));
+                match &mp.gear {
+                    None => legs,
+                    Some(g) => {
+                        // The feet (balls) and the crossbar (a rod across the tips).
+                        let down = -b.rot.column(2);
+                        let lateral = b.rot.column(1).into_owned();
+                        let pivot = centre - l * down;
+                        let tip = pivot + mp.leg_length * down;
+                        let feet = pivot + g.foot_reach_m(mp.leg_length) * down;
+                        let z_of = |p_s: &Vector3<f64>| com_z + (rot.row(2) * (p_s - shape.com))[0];
+                        let w = g.foot_offset_m * lateral;
+                        let foot = (z_of(&(feet + w)).min(z_of(&(feet - w)))) - g.foot_radius_m;
+                        let bar = z_of(&(tip + w)).min(z_of(&(tip - w))) - CROSSBAR_RADIUS_M;
+                        legs.min(foot).min(bar)
+                    }
+                }
             };
             if low < best.0 {
                 best = (low, i);

@@ -37,6 +37,19 @@ fn joint_layout(mp: &MassProperties) -> [(usize, usize, Vector3<f64>, Vector3<f6
 /// [`crate::flight::JOINT_NAMES`]): servos 5, 7, 9, then the legs 2 and 3.
 const INSERT_ORDER: [usize; 5] = [2, 3, 4, 0, 1];
 
+/// Insert a joint of the multibody; its child's link id.
+fn insert_joint(
+    joints: &mut rp::MultibodyJointSet,
+    parent: rp::RigidBodyHandle,
+    child: rp::RigidBodyHandle,
+    data: rp::GenericJoint,
+) -> Result<usize, LandingError> {
+    joints
+        .insert(parent, child, data, true)
+        .ok_or_else(|| LandingError::Config("rapier refused a joint".into()))?;
+    Ok(joints.rigid_body_link(child).expect("inserted").id)
+}
+
 /// A rotation whose x axis is `axis` (unit).
 fn frame_with_x(axis: &Vector3<f64>) -> UnitQuaternion<f64> {
     let x = axis.normalize();
@@ -93,6 +106,12 @@ impl RapierRobot {
                 cfg.yoke_mass_kg
             )));
         }
+        if !(cfg.contact_hz > 0.0 && cfg.contact_hz.is_finite()) {
+            return Err(LandingError::Config(format!(
+                "contact_hz must be > 0, got {}",
+                cfg.contact_hz
+            )));
+        }
         if cfg.solver_iterations == 0 {
             return Err(LandingError::Config("solver_iterations must be ≥ 1".into()));
         }
@@ -104,7 +123,8 @@ impl RapierRobot {
         let mp = MassProperties::new(model);
         // Reference poses in S (O at the origin) at q = 0.
         let reference = ShapeFrame::new(&mp, &ShapeMotion::default());
-        let mut ref_pose = [Isometry3::identity(); 6];
+        let n_bodies = if model.gear.is_some() { 10 } else { 6 };
+        let mut ref_pose = vec![Isometry3::identity(); n_bodies];
         for (i, b) in reference.bodies.iter().enumerate() {
             ref_pose[i] = Isometry3::from_parts(
                 b.com.into(),
@@ -114,10 +134,35 @@ impl RapierRobot {
         ref_pose[BACK_YOKE] = Isometry3::rotation(Vector3::z() * std::f64::consts::PI);
 
         let yoke_inertia = super::yoke_inertia(cfg.yoke_mass_kg);
-        let mut mass = [cfg.yoke_mass_kg; 6];
-        let mut inertia = [Vector3::repeat(yoke_inertia); 6];
+        let mut mass = vec![cfg.yoke_mass_kg; n_bodies];
+        let mut inertia = vec![Vector3::repeat(yoke_inertia); n_bodies];
         mass[..4].copy_from_slice(&mp.mass);
         inertia[..4].copy_from_slice(&mp.inertia_body);
+        // With a gear, each leg body is the legs and the crossbar, and each
+        // foot a body of its own: together, the flight's rigid leg pair.
+        let mut foot_layout = Vec::new();
+        if let Some(g) = &model.gear {
+            let carrier = crate::gear::legs_and_crossbar(model, g);
+            let i_f = crate::gear::foot_inertia(g);
+            for (k, leg) in [2usize, 3].into_iter().enumerate() {
+                let b = &reference.bodies[leg];
+                let down = -b.rot.column(2).into_owned();
+                let pivot = reference.pivots[k];
+                ref_pose[leg].translation = (pivot + carrier.com_from_pivot_m * down).into();
+                mass[leg] = carrier.mass_kg;
+                inertia[leg] = Vector3::from(carrier.inertia);
+                for (s, side) in [-1.0, 1.0].into_iter().enumerate() {
+                    let body = super::FOOT_BODIES[2 * k + s];
+                    let centre = pivot
+                        + g.foot_reach_m(mp.leg_length) * down
+                        + side * g.foot_offset_m * b.rot.column(1);
+                    ref_pose[body] = Isometry3::from_parts(centre.into(), ref_pose[leg].rotation);
+                    mass[body] = g.foot_mass_kg;
+                    inertia[body] = Vector3::repeat(i_f);
+                    foot_layout.push((leg, body, b.rot.column(2).into_owned(), centre));
+                }
+            }
+        }
 
         let mut bodies = rp::RigidBodySet::new();
         let mut colliders = rp::ColliderSet::new();
@@ -127,23 +172,25 @@ impl RapierRobot {
                 *front_rotation,
             )),
         );
-        let handles: [rp::RigidBodyHandle; 6] = std::array::from_fn(|i| {
-            // Every body starts where the front's pose puts the reference; forward
-            // kinematics places the others.
-            let pose = front_pose * ref_pose[FRONT].inverse() * ref_pose[i];
-            let rb = rp::RigidBodyBuilder::dynamic()
-                .pose(pose)
-                .additional_mass_properties(rp::MassProperties::new(
-                    Point3::origin(),
-                    mass[i],
-                    inertia[i],
-                ))
-                .linear_damping(0.0)
-                .angular_damping(0.0)
-                .can_sleep(false)
-                .build();
-            bodies.insert(rb)
-        });
+        let handles: Vec<rp::RigidBodyHandle> = (0..n_bodies)
+            .map(|i| {
+                // Every body starts where the front's pose puts the reference; forward
+                // kinematics places the others.
+                let pose = front_pose * ref_pose[FRONT].inverse() * ref_pose[i];
+                let rb = rp::RigidBodyBuilder::dynamic()
+                    .pose(pose)
+                    .additional_mass_properties(rp::MassProperties::new(
+                        Point3::origin(),
+                        mass[i],
+                        inertia[i],
+                    ))
+                    .linear_damping(0.0)
+                    .angular_damping(0.0)
+                    .can_sleep(false)
+                    .build();
+                bodies.insert(rb)
+            })
+            .collect();
 
         let robot_groups = rp::InteractionGroups::new(rp::Group::GROUP_1, rp::Group::GROUP_2);
         let ground_groups = rp::InteractionGroups::new(rp::Group::GROUP_2, rp::Group::GROUP_1);
@@ -165,16 +212,48 @@ impl RapierRobot {
             collider_body.push((h, i));
         }
         let side = mp.torso_radius - mp.leg_radius;
+        // The legs' own centre in the leg body's frame (its origin is the
+        // body's centre of mass, which a gear moves toward the tips).
+        let legs_centre_z = match &model.gear {
+            None => 0.0,
+            Some(g) => {
+                crate::gear::legs_and_crossbar(model, g).com_from_pivot_m - 0.5 * mp.leg_length
+            }
+        };
         for i in [2, 3] {
             for s in [-1.0, 1.0] {
                 // Leg frames: z along −d, y the pivot axis, the two legs at ±(R − r) y.
-                let pose = Isometry3::translation(0.0, s * side, 0.0) * y_to_z;
+                let pose = Isometry3::translation(0.0, s * side, legs_centre_z) * y_to_z;
                 let c = material(
                     rp::ColliderBuilder::cylinder(0.5 * mp.leg_length, mp.leg_radius)
                         .position(pose),
                 );
                 let h = colliders.insert_with_parent(c, handles[i], &mut bodies);
                 collider_body.push((h, i));
+            }
+        }
+        let mut foot_colliders = Vec::new();
+        if let Some(g) = &model.gear {
+            for &(leg, body, _, _) in &foot_layout {
+                let c = material(rp::ColliderBuilder::ball(g.foot_radius_m));
+                let h = colliders.insert_with_parent(c, handles[body], &mut bodies);
+                // A foot on the ground is its leg's touch.
+                collider_body.push((h, leg));
+                foot_colliders.push(h);
+            }
+            let carrier = crate::gear::legs_and_crossbar(model, g);
+            for leg in [2, 3] {
+                // The crossbar across the tips, along the leg body's y.
+                let tip = carrier.com_from_pivot_m - mp.leg_length;
+                let c = material(
+                    rp::ColliderBuilder::capsule_y(
+                        g.foot_offset_m,
+                        crate::flight::CROSSBAR_RADIUS_M,
+                    )
+                    .translation(Vector3::new(0.0, 0.0, tip)),
+                );
+                let h = colliders.insert_with_parent(c, handles[leg], &mut bodies);
+                collider_body.push((h, leg));
             }
         }
         let ground = cfg.ground.then(|| {
@@ -204,20 +283,46 @@ impl RapierRobot {
             if range[0].is_finite() && range[1].is_finite() {
                 data.set_limits(rp::JointAxis::AngX, range);
             }
-            multibody_joints
-                .insert(handles[parent], handles[child], data, true)
-                .ok_or_else(|| LandingError::Config("rapier refused a joint".into()))?;
-            let link = multibody_joints
-                .rigid_body_link(handles[child])
-                .expect("inserted")
-                .id;
+            let link = insert_joint(&mut multibody_joints, handles[parent], handles[child], data)?;
             joints[j] = (parent, child, frame1, frame2, link);
+        }
+        // The bodies' mass properties are the ones set above, the colliders
+        // carrying none; until rapier recomputes them, a body whose colliders
+        // sit off its centre (the gear's legs) has its centre of mass on a
+        // collider, and the velocities set from the flight would be that
+        // point's.
+        if model.gear.is_some() {
+            for &h in &handles {
+                bodies[h].recompute_mass_properties_from_colliders(&colliders);
+            }
+        }
+        let mut feet = Vec::new();
+        for &(leg, body, axis, centre) in &foot_layout {
+            let gear = model.gear.expect("feet come with a gear");
+            // x along +z_L: a positive coordinate pushes the foot in.
+            let joint_in_s = Isometry3::from_parts(centre.into(), frame_with_x(&axis));
+            let frame1 = ref_pose[leg].inverse() * joint_in_s;
+            let frame2 = ref_pose[body].inverse() * joint_in_s;
+            let mut data = rp::GenericJoint::new(rp::JointAxesMask::LOCKED_PRISMATIC_AXES);
+            data.set_local_frame1(frame1)
+                .set_local_frame2(frame2)
+                .set_contacts_enabled(false)
+                .set_limits(rp::JointAxis::LinX, [0.0, gear.travel_m]);
+            let link = insert_joint(&mut multibody_joints, handles[leg], handles[body], data)?;
+            feet.push(super::FootJoint {
+                leg,
+                body,
+                frame1,
+                frame2,
+                link,
+            });
         }
         let mut params = rp::IntegrationParameters {
             dt: cfg.dt_s,
             ..Default::default()
         };
         params.num_solver_iterations = cfg.solver_iterations;
+        params.contact_natural_frequency = cfg.contact_hz;
         let mut robot = RapierRobot {
             bodies,
             colliders,
@@ -234,10 +339,13 @@ impl RapierRobot {
             mass,
             inertia,
             joints,
+            feet,
             angles: [0.0; 5],
             collider_body,
+            foot_colliders,
             ground,
             cfg,
+            model: *model,
             time: 0.0,
         };
         robot.multibody_mut().damping_mut().fill(0.0);

@@ -34,7 +34,7 @@
 //! flies a shape trajectory on rapier's motors.
 
 use crate::dynamics::FRONT;
-use nalgebra::{DVector, Isometry3, Matrix3, Matrix5, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Rotation3, UnitQuaternion, Vector3};
 use rapier3d_f64::prelude as rp;
 use serde::{Deserialize, Serialize};
 
@@ -81,6 +81,9 @@ pub struct RapierRobotConfig {
     pub friction: f64,
     /// Restitution of the robot-ground contact (0: no bounce).
     pub restitution: f64,
+    /// Natural frequency of rapier's contact regularisation, Hz (rapier's
+    /// `contact_natural_frequency`).
+    pub contact_hz: f64,
 }
 
 impl Default for RapierRobotConfig {
@@ -92,6 +95,7 @@ impl Default for RapierRobotConfig {
             ground: false,
             friction: 0.8,
             restitution: 0.0,
+            contact_hz: 30.0,
         }
     }
 }
@@ -113,6 +117,23 @@ pub enum LandingError {
 /// frame 2 (in the child), and its multibody link id.
 type ServoJoint = (usize, usize, Isometry3<f64>, Isometry3<f64>, usize);
 
+/// The gear's feet, in the order of [`RapierRobot::foot_compression_m`].
+pub const FOOT_NAMES: [&str; 4] = ["fore_left", "fore_right", "hind_left", "hind_right"];
+/// rapier body indices of the feet, after the yokes.
+pub const FOOT_BODIES: [usize; 4] = [6, 7, 8, 9];
+
+/// A foot on its prismatic joint: the leg body that carries it, its own
+/// body, frame 1 (in the leg), frame 2 (in the foot) with x the joint's
+/// axis (toward the pivot: positive is compression), its multibody link id.
+#[derive(Debug, Clone, Copy)]
+struct FootJoint {
+    leg: usize,
+    body: usize,
+    frame1: Isometry3<f64>,
+    frame2: Isometry3<f64>,
+    link: usize,
+}
+
 /// The robot as a rapier multibody, with the world it falls in.
 pub struct RapierRobot {
     bodies: rp::RigidBodySet,
@@ -126,20 +147,26 @@ pub struct RapierRobot {
     pipeline: rp::PhysicsPipeline,
     params: rp::IntegrationParameters,
     gravity: Vector3<f64>,
-    /// F, B, Lf, Lb, Yf, Yb.
-    handles: [rp::RigidBodyHandle; 6],
-    /// Masses and inertias (principal, body axes) of the six bodies.
-    mass: [f64; 6],
-    inertia: [Vector3<f64>; 6],
+    /// F, B, Lf, Lb, Yf, Yb, then the gear's feet ([`FOOT_BODIES`]).
+    handles: Vec<rp::RigidBodyHandle>,
+    /// Masses and inertias (principal, body axes) of the bodies.
+    mass: Vec<f64>,
+    inertia: Vec<Vector3<f64>>,
     /// Per servo joint: parent, child, frame 1 (in the parent), frame 2 (in the child),
     /// its multibody link id.
     joints: [ServoJoint; 5],
+    /// The gear's foot joints (none without a gear), order of [`FOOT_NAMES`].
+    feet: Vec<FootJoint>,
     /// Unwrapped joint angles, rad, kept by continuity (rapier gives them mod 2π).
     angles: [f64; 5],
     /// Which body each robot collider belongs to.
     collider_body: Vec<(rp::ColliderHandle, usize)>,
+    /// Each foot's collider, order of [`FOOT_NAMES`].
+    foot_colliders: Vec<rp::ColliderHandle>,
     ground: Option<rp::ColliderHandle>,
     cfg: RapierRobotConfig,
+    /// The robot it was built from (its landing gear among the rest).
+    model: crate::model::RobotModel,
     time: f64,
 }
 
@@ -158,14 +185,17 @@ impl Clone for RapierRobot {
             pipeline: rp::PhysicsPipeline::new(),
             params: self.params,
             gravity: self.gravity,
-            handles: self.handles,
-            mass: self.mass,
-            inertia: self.inertia,
+            handles: self.handles.clone(),
+            mass: self.mass.clone(),
+            inertia: self.inertia.clone(),
             joints: self.joints,
+            feet: self.feet.clone(),
             angles: self.angles,
             collider_body: self.collider_body.clone(),
+            foot_colliders: self.foot_colliders.clone(),
             ground: self.ground,
             cfg: self.cfg,
+            model: self.model,
             time: self.time,
         }
     }
@@ -227,10 +257,20 @@ impl RapierRobot {
         // rapier keeps each joint's coordinate unwrapped, as we do in `angles`.
         let now = self.angles;
         let dofs: [usize; 5] = std::array::from_fn(|j| self.dof(j));
+        // The feet go back onto their stops, at rest on their legs.
+        let feet: Vec<(usize, f64)> = self
+            .feet
+            .iter()
+            .map(|f| 5 + f.link)
+            .zip(self.foot_compression_m())
+            .collect();
         let mb = self.multibody_mut();
         let mut disp = vec![0.0; mb.ndofs()];
         for j in 0..5 {
             disp[dofs[j]] = q[j] - now[j];
+        }
+        for &(d, u) in &feet {
+            disp[d] = -u;
         }
         mb.apply_displacements(&disp);
         let mut v = mb.generalized_velocity_mut();
@@ -240,6 +280,9 @@ impl RapierRobot {
         }
         for j in 0..5 {
             v[dofs[j]] = qd[j];
+        }
+        for &(d, _) in &feet {
+            v[d] = 0.0;
         }
         self.angles = *q;
         self.sync_bodies(true);
@@ -293,7 +336,7 @@ impl RapierRobot {
     /// joint an equal and opposite torque pair about its axis, so the robot as
     /// a whole feels none.
     pub fn set_joint_torques(&mut self, tau: &[f64; 5]) {
-        for h in self.handles {
+        for &h in &self.handles {
             self.bodies[h].reset_torques(false);
         }
         for (j, &t) in tau.iter().enumerate() {
@@ -304,26 +347,116 @@ impl RapierRobot {
         }
     }
 
-    /// The servo joints' block of the inverse generalized mass matrix,
-    /// 1/(kg m²), from rapier's last factorisation (None before the first step):
-    /// how each joint's rate answers a torque on any joint, the rest of the
-    /// robot free.
-    pub fn joint_inverse_inertia(&self) -> Option<Matrix5<f64>> {
+    /// Apply the gear's generalized forces `force_n` (N, along each foot's
+    /// axis: positive pushes the foot in) over the next step: an equal and
+    /// opposite pair on the foot and on its leg, along one line through the
+    /// foot's centre, so the robot as a whole feels none. Call after
+    /// [`RapierRobot::set_joint_torques`].
+    pub fn set_foot_forces(&mut self, force_n: &[f64]) {
+        for &h in &self.handles {
+            self.bodies[h].reset_forces(false);
+        }
+        for (f, &q) in self.feet.iter().zip(force_n) {
+            let leg = &self.bodies[self.handles[f.leg]];
+            let axis = leg.rotation() * (f.frame1.rotation * Vector3::x());
+            let at = *self.bodies[self.handles[f.body]].translation();
+            self.bodies[self.handles[f.body]].add_force(q * axis, false);
+            self.bodies[self.handles[f.leg]].add_force_at_point(-q * axis, at.into(), false);
+        }
+    }
+
+    /// Which feet the ground pushed in the last step (order of
+    /// [`FOOT_NAMES`]): a contact with a positive impulse.
+    pub fn feet_on_ground(&self) -> Vec<bool> {
+        let Some(g) = self.ground else {
+            return vec![false; self.feet.len()];
+        };
+        self.foot_colliders
+            .iter()
+            .map(|&c| {
+                self.narrow_phase
+                    .contact_pair(g, c)
+                    .is_some_and(|p| p.has_any_active_contact && p.total_impulse().norm() > 0.0)
+            })
+            .collect()
+    }
+
+    /// How far each foot is pushed in from its stop, m (empty without a gear).
+    pub fn foot_compression_m(&self) -> Vec<f64> {
+        let mb = self.multibody();
+        self.feet
+            .iter()
+            .map(|f| {
+                let rel = f.frame1.inverse()
+                    * mb.link(f.link).expect("link").joint().body_to_parent()
+                    * f.frame2;
+                rel.translation.vector.x
+            })
+            .collect()
+    }
+
+    /// How fast each foot is pushed in, m/s.
+    pub fn foot_rates_m_s(&self) -> Vec<f64> {
+        let v = self.multibody().generalized_velocity();
+        self.feet.iter().map(|f| v[5 + f.link]).collect()
+    }
+
+    /// The internal degrees of freedom's block of the inverse generalized
+    /// mass matrix (the five servo joints, then the feet), from rapier's last
+    /// factorisation (None before the first step): how each joint's rate
+    /// answers a generalized force on any joint, the rest of the robot free.
+    ///
+    /// `pinned`: feet (order of [`FOOT_NAMES`]) whose ground contact holds
+    /// them; each one's vertical velocity is held fixed in the answer (the
+    /// Schur complement of its contact row), as the contact solver will.
+    pub fn internal_inverse_inertia(&self, pinned: &[bool]) -> Option<DMatrix<f64>> {
         let mb = self.multibody();
         let lu = mb.inv_augmented_mass();
         let n = mb.ndofs();
         if lu.l().nrows() != n {
             return None;
         }
-        let mut out = Matrix5::zeros();
-        for j in 0..5 {
-            let e = DVector::from_fn(n, |i, _| if i == self.dof(j) { 1.0 } else { 0.0 });
-            let col = lu.solve(&e)?;
-            for i in 0..5 {
-                out[(i, j)] = col[self.dof(i)];
-            }
+        let dofs: Vec<usize> = (0..5)
+            .map(|j| self.dof(j))
+            .chain(self.feet.iter().map(|f| 5 + f.link))
+            .collect();
+        let k = dofs.len();
+        // M⁻¹ S: the answer of every degree of freedom to each internal one.
+        let mut m_inv_s = DMatrix::zeros(n, k);
+        for (c, &dj) in dofs.iter().enumerate() {
+            let e = DVector::from_fn(n, |i, _| if i == dj { 1.0 } else { 0.0 });
+            m_inv_s.set_column(c, &lu.solve(&e)?);
+        }
+        let mut out = DMatrix::from_fn(k, k, |r, c| m_inv_s[(dofs[r], c)]);
+        // Each pinned foot's vertical velocity row J (world z of its centre).
+        let rows: Vec<DVector<f64>> = self
+            .feet
+            .iter()
+            .zip(pinned)
+            .filter(|(_, &p)| p)
+            .map(|(f, _)| mb.body_jacobian(f.link).row(2).transpose())
+            .collect();
+        if !rows.is_empty() {
+            let j = DMatrix::from_fn(rows.len(), n, |r, c| rows[r][c]);
+            let m_inv_jt = {
+                let mut out = DMatrix::zeros(n, rows.len());
+                for (c, row) in rows.iter().enumerate() {
+                    out.set_column(c, &lu.solve(row)?);
+                }
+                out
+            };
+            let a = &j * &m_inv_jt;
+            let a_inv = a.try_inverse()?;
+            // S' M⁻¹ Jᵀ (J M⁻¹ Jᵀ)⁻¹ J M⁻¹ S.
+            let left = DMatrix::from_fn(k, rows.len(), |r, c| m_inv_jt[(dofs[r], c)]);
+            out -= left * a_inv * (&j * &m_inv_s);
         }
         Some(out)
+    }
+
+    /// The landing gear, when the robot has one.
+    pub fn gear(&self) -> Option<&crate::gear::LandingGear> {
+        self.model.gear.as_ref()
     }
 
     /// Drive every joint with rapier's velocity motor toward `rates` (rad/s):

@@ -5,6 +5,7 @@
 use super::{RapierRobot, RapierRobotConfig};
 use crate::dynamics::{BACK, FRONT};
 use crate::metrics::{belly_normal, tilt_deg};
+use crate::model::RobotModel;
 use nalgebra::{DVector, Matrix3, Vector3};
 
 impl RapierRobot {
@@ -52,9 +53,25 @@ impl RapierRobot {
         *self.bodies[self.handles[i]].translation()
     }
 
-    /// The four bodies' (position, rotation), as [`crate::render`] draws them.
+    /// The four bodies' (position, rotation), as [`crate::render`] draws them:
+    /// with a gear, a leg pair's position is where the flight puts its
+    /// centre of mass, with the feet on their stops.
     pub fn body_poses(&self) -> crate::render::BodyPoses {
-        std::array::from_fn(|i| (self.body_position(i), self.body_rotation(i)))
+        std::array::from_fn(|i| {
+            let (p, r) = (self.body_position(i), self.body_rotation(i));
+            match (self.gear(), i) {
+                (Some(g), 2 | 3) => {
+                    let model = RobotModel {
+                        gear: Some(*g),
+                        ..self.model
+                    };
+                    let flight = crate::gear::leg_mass(&model).com_from_pivot_m;
+                    let here = crate::gear::legs_and_crossbar(&model, g).com_from_pivot_m;
+                    (p - (flight - here) * r.column(2), r)
+                }
+                _ => (p, r),
+            }
+        })
     }
 
     /// Velocity of body `i`'s centre of mass and its angular velocity, world.
@@ -77,7 +94,7 @@ impl RapierRobot {
     /// Centre of mass of the robot (yokes included), world, m.
     pub fn com(&self) -> Vector3<f64> {
         let m: f64 = self.mass.iter().sum();
-        (0..6)
+        (0..self.handles.len())
             .map(|i| self.mass[i] * self.body_position(i))
             .sum::<Vector3<f64>>()
             / m
@@ -85,14 +102,16 @@ impl RapierRobot {
 
     /// Linear momentum, world, kg m/s.
     pub fn linear_momentum(&self) -> Vector3<f64> {
-        (0..6).map(|i| self.mass[i] * self.body_velocity(i).0).sum()
+        (0..self.handles.len())
+            .map(|i| self.mass[i] * self.body_velocity(i).0)
+            .sum()
     }
 
     /// Angular momentum about the centre of mass, world, kg m²/s.
     pub fn angular_momentum(&self) -> Vector3<f64> {
         let c = self.com();
         let vc = self.linear_momentum() / self.mass.iter().sum::<f64>();
-        (0..6)
+        (0..self.handles.len())
             .map(|i| {
                 let (v, w) = self.body_velocity(i);
                 let r = self.body_rotation(i);
@@ -104,7 +123,7 @@ impl RapierRobot {
 
     /// Kinetic energy, world frame (falling included), J.
     pub fn kinetic_energy(&self) -> f64 {
-        (0..6)
+        (0..self.handles.len())
             .map(|i| {
                 let (v, w) = self.body_velocity(i);
                 let w_body = self.body_rotation(i).transpose() * w;
@@ -114,10 +133,23 @@ impl RapierRobot {
             .sum()
     }
 
-    /// Kinetic plus gravitational potential energy (zero at z = 0), J.
+    /// Kinetic plus gravitational potential energy (zero at z = 0), plus
+    /// the gear's springs' energy above their stops, J.
     pub fn mechanical_energy(&self) -> f64 {
         let m: f64 = self.mass.iter().sum();
-        self.kinetic_energy() - m * self.gravity.dot(&self.com())
+        self.kinetic_energy() - m * self.gravity.dot(&self.com()) + self.spring_energy_j()
+    }
+
+    /// The gear's springs' energy above their stops, J (0 without a gear).
+    pub fn spring_energy_j(&self) -> f64 {
+        match self.gear() {
+            None => 0.0,
+            Some(g) => self
+                .foot_compression_m()
+                .iter()
+                .map(|&u| g.spring_energy_j(u))
+                .sum(),
+        }
     }
 
     /// Kinetic energy in the centre-of-mass frame, J.

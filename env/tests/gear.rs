@@ -1,0 +1,168 @@
+//! The landing gear: its mass in the flight's conservation laws, its feet at
+//! touch-down, the hand-over to rapier with the feet on their stops, and
+//! what the springs do to the impact.
+
+use cat_env::dynamics::{ShapeFrame, ShapeMotion};
+use cat_env::nalgebra::{UnitQuaternion, Vector3};
+use cat_env::{Flight, FlightConfig, Landing, LandingConfig, Release, RobotModel};
+use cat_env::{RapierRobot, RapierRobotConfig};
+
+/// A spinning, shape-changing flight of the geared robot, stopped mid-air.
+fn spinning_flight(model: &RobotModel) -> Flight {
+    let release = Release {
+        attitude: UnitQuaternion::from_euler_angles(0.4, -0.3, 1.1),
+        spin_rad_s: Vector3::new(1.5, -2.0, 0.7),
+        shape_rad: [0.3, 0.9, 0.4, 1.2, -0.8],
+        ..Release::paper()
+    };
+    let cfg = FlightConfig {
+        ground: false,
+        ..FlightConfig::default()
+    };
+    let mut f = Flight::new(model, &release, cfg).unwrap();
+    f.set_servo_rates(&[6.0, -5.0, 8.0, -4.0, 7.0]).unwrap();
+    f.advance(0.05);
+    f.set_servo_rates(&[-7.0, 6.0, -3.0, 5.0, -8.0]).unwrap();
+    f.advance(0.05);
+    f
+}
+
+#[test]
+fn the_geared_flight_keeps_its_momentum_and_balances_its_work() {
+    let model = RobotModel::with_gear();
+    let f = spinning_flight(&model);
+    let l0 = f.initial_angular_momentum();
+    let l1 = f.angular_momentum_world();
+    assert!(l0.norm() > 0.01, "{l0}");
+    assert!((l1 - l0).norm() <= 1e-9 * l0.norm(), "{l0} -> {l1}");
+    // Work-energy: the servos' signed work is the change of kinetic energy.
+    let dke = f.kinetic_energy() - f.initial_kinetic_energy();
+    let w = f.energy().signed_total_j();
+    assert!((w - dke).abs() <= 1e-5 * dke.abs().max(1.0), "{w} vs {dke}");
+}
+
+#[test]
+fn the_gear_changes_the_flight_and_no_gear_is_the_contracts_robot() {
+    // The gear's mass is in the flight: the same commands give another flip.
+    let f0 = spinning_flight(&RobotModel::paper());
+    let f1 = spinning_flight(&RobotModel::with_gear());
+    let (a, b) = (f0.attitude(), f1.attitude());
+    assert!(a.angle_to(&b) > 1e-4, "{}", a.angle_to(&b));
+    // An absent gear is the contract's legs, to the bit.
+    let mut m = RobotModel::paper();
+    m.gear = None;
+    assert_eq!(m.total_mass_kg(), 5.0);
+}
+
+#[test]
+fn the_feet_touch_down_first_and_exactly_at_the_ground() {
+    let model = RobotModel::with_gear();
+    let g = model.gear.unwrap();
+    // Belly down, legs out, straight waist: the feet are the lowest points.
+    let release = Release {
+        attitude: UnitQuaternion::identity(),
+        shape_rad: [0.0; 5],
+        ..Release::paper()
+    };
+    let mut f = Flight::new(&model, &release, FlightConfig::default()).unwrap();
+    while f.touchdown().is_none() {
+        f.advance(0.01);
+    }
+    let td = f.touchdown().unwrap();
+    assert!(td.body_name().ends_with("legs"), "{}", td.body_name());
+    // The foot's bottom, from the waist: the pivot, the legs and the
+    // travel along −z, and the ball's radius.
+    let mp = f.mass_properties();
+    let frame = ShapeFrame::new(mp, &ShapeMotion::default());
+    let bottom = frame.pivots[0].z - g.foot_reach_m(mp.leg_length) - g.foot_radius_m;
+    let com_above_bottom = frame.com.z - bottom;
+    let com_z = f.com_position_at(td.time_s).z;
+    assert!(
+        (com_z - com_above_bottom).abs() < 1e-9,
+        "{com_z} vs {com_above_bottom}"
+    );
+}
+
+#[test]
+fn the_hand_over_puts_the_feet_on_their_stops_with_the_flights_momentum() {
+    let model = RobotModel::with_gear();
+    let f = spinning_flight(&model);
+    let robot = RapierRobot::from_flight(&f, RapierRobotConfig::default()).unwrap();
+    for u in robot.foot_compression_m() {
+        assert!(u.abs() < 1e-12, "{u}");
+    }
+    for v in robot.foot_rates_m_s() {
+        assert!(v.abs() < 1e-12, "{v}");
+    }
+    let m = model.total_mass_kg();
+    assert!((robot.total_mass_kg() - m - 2.0 * 1e-7).abs() < 1e-12);
+    let p_exact = m * f.com_velocity_at(f.time_s());
+    let p = robot.linear_momentum();
+    assert!(
+        (p - p_exact).norm() <= 1e-6 * p_exact.norm().max(1.0),
+        "{p} vs {p_exact}"
+    );
+    let l_exact = f.angular_momentum_world();
+    let l = robot.angular_momentum();
+    assert!(
+        (l - l_exact).norm() <= 1e-6 * l_exact.norm(),
+        "{l} vs {l_exact}"
+    );
+    let ke = robot.internal_kinetic_energy();
+    let ke_exact = f.kinetic_energy();
+    assert!(
+        (ke - ke_exact).abs() <= 1e-6 * ke_exact,
+        "{ke} vs {ke_exact}"
+    );
+}
+
+fn still_drop(model: &RobotModel) -> cat_env::LandingReport {
+    let release = Release {
+        attitude: UnitQuaternion::identity(),
+        shape_rad: [0.0; 5],
+        ..Release::paper()
+    };
+    let mut f = Flight::new(model, &release, FlightConfig::default()).unwrap();
+    while f.touchdown().is_none() {
+        f.advance(0.01);
+    }
+    let cfg = LandingConfig {
+        duration_s: 1.0,
+        stall_torque_nm: 2.0,
+        ..LandingConfig::default()
+    };
+    Landing::start(&f, cfg).unwrap().finish().unwrap()
+}
+
+#[test]
+fn the_feet_give_at_touch_down_and_the_peak_force_drops() {
+    let rigid = still_drop(&RobotModel::paper());
+    let geared = still_drop(&RobotModel::with_gear());
+    assert_eq!(rigid.peak_stroke_m, 0.0);
+    let travel = RobotModel::with_gear().gear.unwrap().travel_m;
+    assert!(
+        geared.peak_stroke_m > 1e-3 && geared.peak_stroke_m <= travel + 1e-3,
+        "{}",
+        geared.peak_stroke_m
+    );
+    assert!(
+        geared.peak_force_n < 0.75 * rigid.peak_force_n,
+        "{} vs {}",
+        geared.peak_force_n,
+        rigid.peak_force_n
+    );
+    assert!(geared.on_feet, "{geared:?}");
+}
+
+#[test]
+fn the_descriptions_refuse_a_gear_they_do_not_carry() {
+    use cat_env::description::{mjcf, urdf, DescriptionConfig};
+    let cfg = DescriptionConfig::default();
+    let model = RobotModel::with_gear();
+    for err in [
+        mjcf(&model, &cfg, "test").unwrap_err(),
+        urdf(&model, &cfg, "test").unwrap_err(),
+    ] {
+        assert!(err.to_string().contains("[gear]"), "{err}");
+    }
+}
