@@ -1,5 +1,6 @@
 //! Building the robot: the five servo joints' layout at the reference shape,
-//! the six rapier bodies with the model's exact mass properties, their
+//! the six rapier bodies (ten with a landing gear: its four feet, each on a
+//! prismatic joint along its leg) with the model's exact mass properties, their
 //! colliders, and the multibody's free root and revolute joints.
 
 use super::{LandingError, RapierRobot, RapierRobotConfig, BACK_YOKE, FRONT_YOKE};

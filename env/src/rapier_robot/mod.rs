@@ -6,6 +6,9 @@
 //! joints), and reads and writes its state. [`crate::landing`] uses it to
 //! simulate the impact and what follows.
 //!
+//! * Landing gear: with [`crate::gear`], each leg body is the legs and the
+//!   crossbar, and each foot a body on a prismatic joint, limited to its
+//!   travel ([`FOOT_NAMES`]).
 //! * Bodies: the front half F is the multibody's free root; the yokes Yf, Yb
 //!   sit at the waist point O. Each body's rapier frame is the body frame of
 //!   [`crate::dynamics`] with its origin at the centre of mass, and its mass
@@ -534,7 +537,7 @@ impl RapierRobot {
         self.params.dt
     }
 
-    /// Total mass of the six bodies, kg.
+    /// Total mass of the bodies, kg.
     pub fn total_mass_kg(&self) -> f64 {
         self.mass.iter().sum()
     }
