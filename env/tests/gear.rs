@@ -166,3 +166,42 @@ fn the_descriptions_refuse_a_gear_they_do_not_carry() {
         assert!(err.to_string().contains("[gear]"), "{err}");
     }
 }
+
+/// A still drop of the default gear at `roll_deg`, landed with `edit`.
+fn rolled_drop(roll_deg: f64, edit: impl Fn(&mut LandingConfig)) -> bool {
+    let release = Release {
+        attitude: UnitQuaternion::from_axis_angle(&Vector3::x_axis(), roll_deg.to_radians()),
+        shape_rad: [0.0; 5],
+        ..Release::paper()
+    };
+    let mut f = Flight::new(&RobotModel::with_gear(), &release, FlightConfig::default()).unwrap();
+    while f.touchdown().is_none() {
+        f.advance(0.01);
+    }
+    let mut cfg = LandingConfig {
+        duration_s: 1.0,
+        stall_torque_nm: 2.0,
+        ..LandingConfig::default()
+    };
+    edit(&mut cfg);
+    Landing::start(&f, cfg).unwrap().finish().unwrap().on_feet
+}
+
+#[test]
+fn the_gears_standing_holds_across_substeps_and_friction() {
+    // At 0–2° of roll; at friction 1.0 the edge is 2° (docs/landing.md).
+    for roll in [0.0, 1.0, 2.0] {
+        for substeps in [16, 32, 64] {
+            assert!(
+                rolled_drop(roll, |c| c.substeps = substeps),
+                "{roll}° at {substeps} substeps"
+            );
+        }
+        for friction in [0.6, 1.0] {
+            assert!(
+                rolled_drop(roll, |c| c.friction = friction),
+                "{roll}° at friction {friction}"
+            );
+        }
+    }
+}
