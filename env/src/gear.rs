@@ -19,7 +19,7 @@
 //!   (`crate::rapier_robot`), and the spring and damper act on it as stably
 //!   as the servos' PD (`crate::landing`).
 
-use crate::model::{readable, ModelError, RobotModel};
+use crate::model::{readable, within, ModelError, RobotModel};
 use serde::{Deserialize, Serialize};
 
 /// The landing gear's design. [`LandingGear::default_design`] is the one
@@ -63,40 +63,30 @@ impl LandingGear {
 
     /// Refuse a gear that no robot could carry, naming the field (`gear.…`).
     pub fn validate(&self, model: &RobotModel) -> Result<(), ModelError> {
-        let within = |field: &'static str, v: f64, min: f64, max: f64, unit: &'static str| {
-            if (min..=max).contains(&v) {
-                Ok(())
-            } else {
-                Err(ModelError::OutOfBounds {
-                    field,
-                    value: v,
-                    min,
-                    max,
-                    unit,
-                })
-            }
-        };
         let leg_r = model.legs.radius_m;
-        within("gear.foot_radius_m", self.foot_radius_m, 1e-3, 0.1, "m")?;
-        within("gear.travel_m", self.travel_m, 1e-3, 0.3, "m")?;
-        within("gear.spring_n_per_m", self.spring_n_per_m, 1.0, 1e7, "N/m")?;
-        within("gear.preload_n", self.preload_n, 0.0, 1e4, "N")?;
+        within("gear.foot_radius_m", self.foot_radius_m, [1e-3, 0.1], "m")?;
+        within("gear.travel_m", self.travel_m, [1e-3, 0.3], "m")?;
+        within(
+            "gear.spring_n_per_m",
+            self.spring_n_per_m,
+            [1.0, 1e7],
+            "N/m",
+        )?;
+        within("gear.preload_n", self.preload_n, [0.0, 1e4], "N")?;
         within(
             "gear.damping_ns_per_m",
             self.damping_ns_per_m,
-            0.0,
-            1e5,
+            [0.0, 1e5],
             "N s/m",
         )?;
-        within("gear.foot_mass_kg", self.foot_mass_kg, 1e-4, 10.0, "kg")?;
+        within("gear.foot_mass_kg", self.foot_mass_kg, [1e-4, 10.0], "kg")?;
         within(
             "gear.crossbar_mass_kg",
             self.crossbar_mass_kg,
-            0.0,
-            10.0,
+            [0.0, 10.0],
             "kg",
         )?;
-        within("gear.foot_offset_m", self.foot_offset_m, 0.0, 1.0, "m")?;
+        within("gear.foot_offset_m", self.foot_offset_m, [0.0, 1.0], "m")?;
         // The two feet of a pair must not overlap: each stays on its own side.
         if self.foot_offset_m <= self.foot_radius_m {
             return Err(ModelError::Gear(format!(

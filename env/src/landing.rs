@@ -68,8 +68,8 @@ pub struct LandingConfig {
     pub restitution: f64,
     /// Natural frequency of rapier's contact regularisation, Hz: rapier
     /// makes each contact a spring of this frequency on the mass it stops
-    /// (30 Hz, rapier's default). A light foot needs a stiffer contact than
-    /// the rigid legs do: `docs/landing.md` has the outcomes against it.
+    /// (30 Hz, rapier's default), so a light body sinks further into it:
+    /// `docs/landing.md` has the outcomes against it.
     pub contact_hz: f64,
     pub servos: LandingServos,
     /// Both halves within this tilt at the end count as upright, degrees.

@@ -67,6 +67,26 @@ pub enum ModelError {
     Io { path: String, message: String },
 }
 
+/// `value` within `[min, max]` (NaN never is), or the bound it breaks, by field.
+pub(crate) fn within(
+    field: &'static str,
+    value: f64,
+    [min, max]: [f64; 2],
+    unit: &'static str,
+) -> Result<(), ModelError> {
+    if (min..=max).contains(&value) {
+        Ok(())
+    } else {
+        Err(ModelError::OutOfBounds {
+            field,
+            value,
+            min,
+            max,
+            unit,
+        })
+    }
+}
+
 /// A solid cylinder: the torso halves and the legs are made of these.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -207,24 +227,6 @@ impl RobotModel {
     /// a robot's, and at extremes (a torso of 1e160 kg) the attitude cannot be
     /// integrated in f64 at all.
     pub fn validate(&self) -> Result<(), ModelError> {
-        fn within(
-            field: &'static str,
-            value: f64,
-            [min, max]: [f64; 2],
-            unit: &'static str,
-        ) -> Result<(), ModelError> {
-            if (min..=max).contains(&value) {
-                Ok(())
-            } else {
-                Err(ModelError::OutOfBounds {
-                    field,
-                    value,
-                    min,
-                    max,
-                    unit,
-                })
-            }
-        }
         const MASS_KG: [f64; 2] = [1e-3, 1e3];
         const SIZE_M: [f64; 2] = [1e-3, 2.0];
         within("torso.mass_kg", self.torso.mass_kg, MASS_KG, "kg")?;

@@ -131,47 +131,6 @@ fn main() {
             );
         }
     }
-    if which.as_deref() == Some("trace") {
-        let mut case = base(RobotModel::with_gear(), 2.0);
-        let arg = |i: usize, d: f64| std::env::args().nth(i).map_or(d, |v| v.parse().unwrap());
-        case.landing.solver_iterations = arg(2, 4.0) as usize;
-        case.landing.substeps = arg(3, 16.0) as u32;
-        case.landing.contact_hz = arg(4, 30.0);
-        let (f, _) = drop(&case, "roll", 2.0);
-        let cfg = LandingConfig {
-            duration_s: 1.0,
-            ..case.landing
-        };
-        let mut l = Landing::start(&f, cfg).unwrap();
-        for k in 0..60 {
-            l.advance(if k < 40 { 0.001 } else { 0.02 }).unwrap();
-            let r = l.robot();
-            let u = r.foot_compression_m();
-            let (force, touching) = r.ground_contact();
-            println!(
-                "t {:.3} tilts {:?} u {:?} fz {:.0} touch {:?} com_z {:.3} slip {:?}",
-                r.time_s(),
-                r.tilts_deg().map(|x| (x * 10.0).round() / 10.0),
-                u.iter().map(|x| (x * 1000.0).round()).collect::<Vec<_>>(),
-                force.z,
-                touching,
-                r.com().z,
-                l.report()
-                    .joint_slip_rad
-                    .map(|x| (x.to_degrees() * 10.0).round() / 10.0)
-            );
-            let z = r.body_rotation(2).column(2).into_owned();
-            println!(
-                "   foot-leg along z_L: {:.4} foot z {:.4} foot vz {:.3} leg vz {:.3} ud {:?} on {:?}",
-                (r.body_position(6) - r.body_position(2)).dot(&z),
-                r.body_position(6).z,
-                r.body_velocity(6).0.z,
-                r.body_velocity(2).0.z,
-                r.foot_rates_m_s(),
-                r.feet_on_ground()
-            );
-        }
-    }
     if want("footprint") {
         println!("\nFootprint and travel (16000 N/m, 300 N s/m, 20 N preload, 2 N m):\n");
         header();
