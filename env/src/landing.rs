@@ -261,6 +261,9 @@ pub struct LandingSample {
     pub ground_force_n: f64,
     /// Kinetic energy, J.
     pub kinetic_energy_j: f64,
+    /// How far each foot is pushed in along its strut, m (fore left, fore
+    /// right, hind left, hind right; zeros without a landing gear).
+    pub foot_compression_m: [f64; 4],
     /// Every body's pose, for pictures.
     #[serde(skip)]
     pub poses: crate::render::BodyPoses,
@@ -474,6 +477,13 @@ impl Landing {
                 slip_rad: std::array::from_fn(|j| q[j] - self.servo_ref[j].angle),
                 ground_force_n: force.norm(),
                 kinetic_energy_j: self.robot.kinetic_energy(),
+                foot_compression_m: {
+                    let mut u = [0.0; 4];
+                    for (u, c) in u.iter_mut().zip(self.robot.foot_compression_m()) {
+                        *u = c;
+                    }
+                    u
+                },
                 poses: self.robot.body_poses(),
             });
         }

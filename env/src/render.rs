@@ -40,6 +40,17 @@ pub struct Cylinder {
 /// for the balls), on their stops; the legs' poses are then the flight's
 /// (the centre of mass of legs, crossbar and feet).
 pub fn cylinders(model: &RobotModel, poses: &BodyPoses) -> Vec<Cylinder> {
+    cylinders_with_feet_in(model, poses, &[0.0; 4])
+}
+
+/// [`cylinders`], with each foot of a landing gear pushed in by
+/// `compression_m` along its strut (fore left, fore right, hind left, hind
+/// right, m), as the landing's [`crate::landing::LandingSample`] gives it.
+pub fn cylinders_with_feet_in(
+    model: &RobotModel,
+    poses: &BodyPoses,
+    compression_m: &[f64; 4],
+) -> Vec<Cylinder> {
     let (rt, lt) = (model.torso.radius_m, model.torso.length_m);
     let (rl, ll) = (model.legs.radius_m, model.legs.length_m);
     // The legs' pose is their centre of mass, c from the pivot along d = −z.
@@ -74,7 +85,7 @@ pub fn cylinders(model: &RobotModel, poses: &BodyPoses) -> Vec<Cylinder> {
         leg(3, 1.0),
     ];
     if let Some(g) = &model.gear {
-        for i in [2, 3] {
+        for (k, i) in [2, 3].into_iter().enumerate() {
             let (p, r) = poses[i];
             let (z, y) = (r.column(2).into_owned(), r.column(1).into_owned());
             out.push(Cylinder {
@@ -84,9 +95,10 @@ pub fn cylinders(model: &RobotModel, poses: &BodyPoses) -> Vec<Cylinder> {
                 radius_m: crate::flight::CROSSBAR_RADIUS_M,
                 body: i,
             });
-            for s in [-1.0, 1.0] {
+            for (side, s) in [-1.0, 1.0].into_iter().enumerate() {
+                let reach = g.foot_reach_m(ll) - compression_m[2 * k + side];
                 out.push(Cylinder {
-                    centre: p - (g.foot_reach_m(ll) - c) * z + s * g.foot_offset_m * y,
+                    centre: p - (reach - c) * z + s * g.foot_offset_m * y,
                     axis: y,
                     half_length_m: 0.7 * g.foot_radius_m,
                     radius_m: g.foot_radius_m,

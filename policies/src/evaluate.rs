@@ -381,8 +381,10 @@ impl LandingStats {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct EvalStats {
     pub episodes: usize,
-    /// Fraction that are docs/model.md successes at the 10° bound.
-    pub success_rate: f64,
+    /// Fraction that are docs/model.md flight successes at the 10° bound
+    /// (turned over and upright at touch-down). Whether it then stands is
+    /// the landing's [`LandingStats::on_feet_rate`].
+    pub flight_success_rate: f64,
     /// Fraction landing-ready at touch-down.
     pub landing_ready_rate: f64,
     pub flip_deg: Distribution,
@@ -409,7 +411,7 @@ impl EvalStats {
         let n = s.len() as f64;
         EvalStats {
             episodes: s.len(),
-            success_rate: s.iter().filter(|x| x.success(10.0)).count() as f64 / n,
+            flight_success_rate: s.iter().filter(|x| x.success(10.0)).count() as f64 / n,
             landing_ready_rate: s.iter().filter(|x| x.landing_ready).count() as f64 / n,
             flip_deg: d(&|x| x.flip_deg),
             tilt_front_deg: d(&|x| x.tilt_front_deg),

@@ -142,7 +142,11 @@ fn many_landings_are_counted_by_outcome_deterministically_and_in_the_csv() {
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let mut v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        // The wall time is the one figure a rerun may change.
+        let wall = v.as_object_mut().unwrap().remove("wall_s").unwrap();
+        assert!(wall.as_f64().unwrap() > 0.0, "{wall}");
+        assert!(v["threads"].as_u64().unwrap() >= 1);
         v
     };
     let a = run("1");
@@ -218,9 +222,13 @@ fn animate_draws_release_to_rest_at_25_frames_a_second() {
     ]);
     assert!(ok, "{err}");
     assert!(err.contains("at rest"), "{err}");
+    // Half a second more at 25 fps, then the 0.1 s around touch-down ten
+    // times slower: 25 frames more.
+    let (landed_frames, landed_delay, ..) = gif_frames(&landed);
+    assert!(landed_frames >= n + 12 + 25, "{landed_frames} frames");
     assert!(
-        gif_frames(&landed).0 >= n + 12,
-        "half a second more at 25 fps"
+        landed_delay >= delay + 12 * 4 + 24 * 4 + 100,
+        "{landed_delay}"
     );
     let (ok, err) = policies(&["animate", "--fps", "0", "--out", "x.gif"]);
     assert!(!ok && err.contains("fps"), "{err}");

@@ -20,7 +20,9 @@ fn point(path: &Path) -> Result<(f64, f64)> {
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let v: serde_json::Value = serde_json::from_str(&text)?;
     let e = v["energy_j"]["mean"].as_f64().context("no energy_j.mean")?;
-    let s = v["success_rate"].as_f64().context("no success_rate")?;
+    let s = v["flight_success_rate"]
+        .as_f64()
+        .context("no flight_success_rate")?;
     Ok((e, 100.0 * s))
 }
 

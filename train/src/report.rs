@@ -48,7 +48,7 @@ fn row(name: &str, s: &FlightSummary) -> String {
 fn robust_row(name: &str, st: &EvalStats) -> String {
     format!(
         "| {name} | {:.1} % | {:.1} % | {:.2} / {:.2} / {:.2} | {:.2} / {:.2} | {:.3} |",
-        100.0 * st.success_rate,
+        100.0 * st.flight_success_rate,
         100.0 * st.landing_ready_rate,
         st.tilt_front_deg.mean,
         st.tilt_front_deg.p95,
@@ -214,7 +214,7 @@ pub fn write_report(
         s,
         "\n## {robust_episodes} releases of the `robust` preset (roll 180 ± 45°, pitch ± 20°, spin ≤ 1 rad/s, drop 1.2–3 m, masses ± 10 %, servo limits ± 15 %, the sensor errors and latency of docs/model.md)\n"
     );
-    let _ = writeln!(s, "| policy | success (10°) | landing-ready | tilt F mean / p95 / worst (°) | tilt B mean / p95 (°) | mean E (J) |");
+    let _ = writeln!(s, "| policy | flight success (10°) | landing-ready | tilt F mean / p95 / worst (°) | tilt B mean / p95 (°) | mean E (J) |");
     let _ = writeln!(s, "|---|---|---|---|---|---|");
     for (e, st) in entries.iter().zip(&robust) {
         let _ = writeln!(s, "{}", robust_row(&e.name, st));
@@ -309,10 +309,25 @@ pub fn write_report(
     );
     let _ = writeln!(
         s,
-        "- Robust success: learned {:.1} % against the paper's {:.1} %.",
-        100.0 * robust[0].success_rate,
-        100.0 * robust[1].success_rate
+        "- Robust flight success: learned {:.1} % against the paper's {:.1} %.",
+        100.0 * robust[0].flight_success_rate,
+        100.0 * robust[1].flight_success_rate
     );
+    let stands: Vec<String> = STALL_TORQUES_NM
+        .iter()
+        .zip(&robust_landings)
+        .filter_map(|(nm, st)| {
+            st.map(|st| format!("**{:.1} %** at {nm} N m", 100.0 * st.on_feet_rate))
+        })
+        .collect();
+    if !stands.is_empty() {
+        let _ = writeln!(
+            s,
+            "- Robust landings on its feet, the first {} releases, {LANDING_TIME_S} s after touch-down: {}.",
+            ROBUST_LANDINGS.min(robust_episodes),
+            stands.join(", ")
+        );
+    }
     let _ = writeln!(s, "\nPlots: `motion.png` (joint angles and servo rates, learned beside the paper's), `learning_curve.png`.");
 
     plot_motion(&dir.join("motion.png"), &exact[0], &exact[1])?;

@@ -34,6 +34,10 @@ pub struct AnimateArgs {
     /// With --landing rapier: the servos' stall torque at the servo shaft, N m.
     #[arg(long, default_value_t = LandingConfig::default().stall_torque_nm)]
     landing_stall_torque: f64,
+    /// With --landing rapier: the natural frequency of rapier's contact
+    /// spring, Hz (higher is a harder ground; docs/landing.md).
+    #[arg(long, default_value_t = LandingConfig::default().contact_hz)]
+    landing_contact_hz: f64,
     /// Frames per second of real time (GIF delays are whole 1/100 s: 25 and 50 are exact).
     #[arg(long, default_value_t = 25.0)]
     fps: f64,
@@ -57,6 +61,7 @@ pub fn run(args: AnimateArgs) -> Result<()> {
         landing_servos,
         landing_time,
         landing_stall_torque,
+        landing_contact_hz,
         fps,
         size,
         out,
@@ -76,6 +81,7 @@ pub fn run(args: AnimateArgs) -> Result<()> {
         substeps: LandingConfig::default().substeps,
         stall_torque_nm: landing_stall_torque,
         friction: LandingConfig::default().friction,
+        contact_hz: landing_contact_hz,
     }
     .config(true)?;
     bounded("fps", fps, 1.0, 100.0)?;

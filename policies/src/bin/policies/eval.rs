@@ -78,6 +78,10 @@ pub struct EvalArgs {
     /// With --landing rapier: the ground's (and the robot's) friction coefficient.
     #[arg(long, default_value_t = LandingConfig::default().friction)]
     landing_friction: f64,
+    /// With --landing rapier: the natural frequency of rapier's contact
+    /// spring, Hz (higher is a harder ground; docs/landing.md).
+    #[arg(long, default_value_t = LandingConfig::default().contact_hz)]
+    landing_contact_hz: f64,
     /// With --landing rapier: plot tilts, joint slips, ground force and kinetic energy after touch-down to this PNG.
     #[arg(long)]
     landing_plot: Option<PathBuf>,
@@ -119,6 +123,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         landing_substeps,
         landing_stall_torque,
         landing_friction,
+        landing_contact_hz,
         landing_plot,
         common,
     } = args;
@@ -144,6 +149,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         substeps: landing_substeps,
         stall_torque_nm: landing_stall_torque,
         friction: landing_friction,
+        contact_hz: landing_contact_hz,
     }
     .config(landing_plot.is_some() && episodes == 1)?;
     anyhow::ensure!(
@@ -182,6 +188,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         };
         let mut rows = csv.as_ref().map(|_| header);
         let mut landings = Vec::new();
+        let clock = std::time::Instant::now();
         evaluate_in_chunks(
             policy.as_ref(),
             &cfg,
@@ -199,6 +206,8 @@ pub fn run(args: EvalArgs) -> Result<()> {
             },
         )?;
         bar.finish_and_clear();
+        let wall_s = clock.elapsed().as_secs_f64();
+        let threads = rayon::current_num_threads();
         if let (Some(p), Some(rows)) = (&csv, &rows) {
             cat_env::io::write_atomic(p, rows.as_bytes())?;
             eprintln!("wrote {}", p.display());
@@ -222,20 +231,37 @@ pub fn run(args: EvalArgs) -> Result<()> {
                 stats: EvalStats,
                 #[serde(skip_serializing_if = "Option::is_none")]
                 landing: Option<LandingStats>,
+                /// Wall time of the releases' flights and landings, s.
+                wall_s: f64,
+                /// Threads they ran on.
+                threads: usize,
             }
             let report = Report {
                 stats,
                 landing: landed,
+                wall_s,
+                threads,
             };
             print_json(with_actor_inputs(
                 serde_json::to_value(report)?,
                 meta.as_ref(),
             ))?;
         } else {
+            if let (Some(l), Some(c)) = (landed, cfg.landing) {
+                // The headline: does it stand, and beside it, did it fly.
+                println!(
+                    "on its feet: {:.1} % of {episodes} releases, {} s after touch-down at {} N m (flight success {:.1} %)",
+                    100.0 * l.on_feet_rate,
+                    c.duration_s,
+                    c.stall_torque_nm,
+                    100.0 * stats.flight_success_rate
+                );
+            }
             print!("{}", stats_table(&stats));
             if let Some(l) = landed {
                 print!("{}", landing_stats_table(&l));
             }
+            println!("{episodes} releases in {wall_s:.1} s on {threads} threads");
         }
         return Ok(());
     }

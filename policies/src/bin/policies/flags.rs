@@ -82,6 +82,7 @@ pub struct LandingFlags {
     pub substeps: u32,
     pub stall_torque_nm: f64,
     pub friction: f64,
+    pub contact_hz: f64,
 }
 
 impl LandingFlags {
@@ -92,6 +93,7 @@ impl LandingFlags {
         bounded("landing-substeps", self.substeps as f64, 1.0, 256.0)?;
         bounded("landing-stall-torque", self.stall_torque_nm, 0.01, 100.0)?;
         bounded("landing-friction", self.friction, 0.0, 10.0)?;
+        bounded("landing-contact-hz", self.contact_hz, 1.0, 1e5)?;
         Ok(
             (self.after == AfterTouchDown::Rapier).then(|| LandingConfig {
                 duration_s: self.time_s,
@@ -99,6 +101,7 @@ impl LandingFlags {
                 servos: self.servos,
                 stall_torque_nm: self.stall_torque_nm,
                 friction: self.friction,
+                contact_hz: self.contact_hz,
                 record_trace,
                 ..LandingConfig::default()
             }),

@@ -17,9 +17,9 @@ pub fn print_json(mut v: serde_json::Value) -> Result<()> {
 /// The distribution of many releases as a readable table.
 pub fn stats_table(s: &EvalStats) -> String {
     let out = format!(
-        "{} releases: success (10 deg) {:.1} %, landing-ready {:.1} %\n{:<18} {:>10} {:>10} {:>10} {:>10}\n",
+        "{} releases: flight success (10 deg) {:.1} %, landing-ready {:.1} %\n{:<18} {:>10} {:>10} {:>10} {:>10}\n",
         s.episodes,
-        100.0 * s.success_rate,
+        100.0 * s.flight_success_rate,
         100.0 * s.landing_ready_rate,
         "",
         "mean",
