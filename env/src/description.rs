@@ -10,9 +10,17 @@
 //! body carries its exact mass, centre of mass and inertia as an
 //! `<inertial>`, so the engine computes nothing from the geoms.
 //!
+//! With a landing gear (`crate::gear`), each leg body carries its crossbar
+//! and two foot bodies, each on a slide joint along the leg with the gear's
+//! travel as its range, its spring (`stiffness`, with `springref` = −P/k so
+//! that the foot at its stop feels the preload P) and its damper. The stops
+//! are stiff (`solreflimit` 1 ms, `solimplimit` 0.99), so the preload holds
+//! each foot on its stop in flight to about 10 µm, as the flight assumes.
+//!
 //! URDF has the same tree, links for bodies and joints between them. It has
 //! no springs, no actuators and no ground: the servos' limits are the
-//! joints' `effort` and `velocity`.
+//! joints' `effort` and `velocity`. So it refuses a gear, whose springs it
+//! would drop.
 //!
 //! Written by hand, as text: each format is a few dozen elements, and no
 //! well-kept Rust crate writes MJCF or URDF.
@@ -53,8 +61,8 @@ pub enum DescriptionError {
     Settings(#[from] crate::landing::LandingError),
     #[error("height_m = {0} must be in (0, 100] m")]
     Height(f64),
-    /// The descriptions carry the rigid legs only.
-    #[error("the model has a landing gear ([gear]), which the MJCF and URDF descriptions do not carry: export the robot without it")]
+    /// URDF has no joint springs, so it cannot carry the gear's.
+    #[error("the model has a landing gear ([gear]), whose springs (gear.spring_n_per_m, gear.preload_n) URDF cannot carry: export it as MJCF, or the robot without a gear as URDF")]
     Gear,
 }
 
@@ -71,9 +79,6 @@ fn checked(
     cfg: &DescriptionConfig,
 ) -> Result<crate::dynamics::MassProperties, DescriptionError> {
     model.validate()?;
-    if model.gear.is_some() {
-        return Err(DescriptionError::Gear);
-    }
     cfg.landing.validate()?;
     if !(cfg.height_m > 0.0 && cfg.height_m <= 100.0) {
         return Err(DescriptionError::Height(cfg.height_m));
@@ -115,24 +120,33 @@ pub fn mjcf(
         )
     };
     // The leg pair: its frame at the pivot, the legs along −z at ±(R − r) y.
+    // With a gear, the body is the legs and the crossbar, and the feet are
+    // bodies of their own on their slide joints.
+    let carrier = model
+        .gear
+        .as_ref()
+        .map(|g| crate::gear::legs_and_crossbar(model, g));
+    let (leg_mass, leg_com, leg_inertia) = match &carrier {
+        Some(c) => (c.mass_kg, c.com_from_pivot_m, c.inertia.into()),
+        None => (m_l, h / 2.0, li),
+    };
     let legs = |name: &str, joint: &str| {
         let off = rr - r;
-        format!(
+        let mut body = format!(
             r#"<body name="{name}" pos="{} 0 {}">
 <joint name="{joint}" type="hinge" axis="0 -1 0" range="{} {}"/>
 <inertial pos="0 0 {}" mass="{}" diaginertia="{} {} {}"/>
 <geom name="{name}_left" type="cylinder" fromto="0 {} 0 0 {} {}" size="{}" class="body"/>
-<geom name="{name}_right" type="cylinder" fromto="0 {} 0 0 {} {}" size="{}" class="body"/>
-</body>"#,
+<geom name="{name}_right" type="cylinder" fromto="0 {} 0 0 {} {}" size="{}" class="body"/>"#,
             n(hh - r),
             n(-(rr + r)),
             n(legs_range[0]),
             n(legs_range[1]),
-            n(-h / 2.0),
-            n(m_l),
-            n(li.x),
-            n(li.y),
-            n(li.z),
+            n(-leg_com),
+            n(leg_mass),
+            n(leg_inertia.x),
+            n(leg_inertia.y),
+            n(leg_inertia.z),
             n(off),
             n(off),
             n(-h),
@@ -141,7 +155,47 @@ pub fn mjcf(
             n(-off),
             n(-h),
             n(r),
-        )
+        );
+        if let Some(g) = &model.gear {
+            let w = g.foot_offset_m;
+            let i_f = crate::gear::foot_inertia(g);
+            let _ = write!(
+                body,
+                r#"
+<geom name="{name}_crossbar" type="capsule" fromto="0 {} {} 0 {} {}" size="{}" class="body"/>"#,
+                n(-w),
+                n(-h),
+                n(w),
+                n(-h),
+                n(crate::flight::CROSSBAR_RADIUS_M)
+            );
+            for side in ["left", "right"] {
+                let y = if side == "left" { w } else { -w };
+                // Positive slide pushes the foot in, toward the pivot (+z).
+                let _ = write!(
+                    body,
+                    r#"
+<body name="{name}_{side}_foot" pos="0 {} {}">
+<joint name="{name}_{side}_foot" type="slide" axis="0 0 1" range="0 {}" stiffness="{}" springref="{}" damping="{}" solreflimit="0.001 1" solimplimit="0.99 0.99 0.001"/>
+<inertial pos="0 0 0" mass="{}" diaginertia="{} {} {}"/>
+<geom name="{name}_{side}_foot" type="sphere" size="{}" class="body"/>
+</body>"#,
+                    n(y),
+                    n(-g.foot_reach_m(h)),
+                    n(g.travel_m),
+                    n(g.spring_n_per_m),
+                    n(-g.preload_n / g.spring_n_per_m),
+                    n(g.damping_ns_per_m),
+                    n(g.foot_mass_kg),
+                    n(i_f),
+                    n(i_f),
+                    n(i_f),
+                    n(g.foot_radius_m),
+                );
+            }
+        }
+        body.push_str("\n</body>");
+        body
     };
     let yoke = format!(
         r#"<inertial pos="0 0 0" mass="{}" diaginertia="{} {} {}"/>"#,
@@ -232,6 +286,9 @@ pub fn urdf(
     provenance: &str,
 ) -> Result<String, DescriptionError> {
     let mp = checked(model, cfg)?;
+    if model.gear.is_some() {
+        return Err(DescriptionError::Gear);
+    }
     let (hh, rr) = (mp.torso_length, mp.torso_radius);
     let (r, h) = (mp.leg_radius, mp.leg_length);
     let (ti, li) = (mp.inertia_body[0], mp.inertia_body[2]);

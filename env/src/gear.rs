@@ -52,7 +52,7 @@ impl LandingGear {
         LandingGear {
             foot_offset_m: 0.08,
             travel_m: 0.05,
-            spring_n_per_m: 16000.0,
+            spring_n_per_m: 3000.0,
             preload_n: 20.0,
             damping_ns_per_m: 300.0,
             foot_mass_kg: 0.02,

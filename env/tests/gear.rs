@@ -155,16 +155,32 @@ fn the_feet_give_at_touch_down_and_the_peak_force_drops() {
 }
 
 #[test]
-fn the_descriptions_refuse_a_gear_they_do_not_carry() {
+fn the_mjcf_carries_the_gear_and_the_urdf_refuses_its_springs() {
     use cat_env::description::{mjcf, urdf, DescriptionConfig};
     let cfg = DescriptionConfig::default();
     let model = RobotModel::with_gear();
-    for err in [
-        mjcf(&model, &cfg, "test").unwrap_err(),
-        urdf(&model, &cfg, "test").unwrap_err(),
-    ] {
-        assert!(err.to_string().contains("[gear]"), "{err}");
-    }
+    let g = model.gear.unwrap();
+    let xml = mjcf(&model, &cfg, "test").unwrap();
+    // Four feet, each a slide joint with the gear's travel, spring and damper.
+    assert_eq!(xml.matches(r#"type="slide""#).count(), 4);
+    assert_eq!(xml.matches(r#"type="sphere""#).count(), 4);
+    assert_eq!(xml.matches(r#"type="capsule""#).count(), 2);
+    let joint = format!(
+        r#"range="0 {:?}" stiffness="{:?}" springref="{:?}" damping="{:?}""#,
+        g.travel_m,
+        g.spring_n_per_m,
+        -g.preload_n / g.spring_n_per_m,
+        g.damping_ns_per_m
+    );
+    assert_eq!(xml.matches(&joint).count(), 4, "{xml}");
+    // The robot without a gear has none of it.
+    let bare = mjcf(&RobotModel::paper(), &cfg, "test").unwrap();
+    assert!(!bare.contains("slide") && !bare.contains("crossbar"));
+    let err = urdf(&model, &cfg, "test").unwrap_err().to_string();
+    assert!(
+        err.contains("[gear]") && err.contains("gear.spring_n_per_m"),
+        "{err}"
+    );
 }
 
 /// A still drop of the default gear at `roll_deg`, landed with `edit`.

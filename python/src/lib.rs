@@ -474,35 +474,49 @@ fn description_provenance(function: &str) -> String {
     )
 }
 
-/// The robot as MJCF text (`cat_env::description::mjcf`): the paper robot,
-/// its yokes at `yoke_mass_kg` each (the landing's 52 g by default), its
-/// servos' stall torque `stall_torque_nm` at the servo shaft (1 N m).
+/// The paper robot, or with `gear` the robot with `docs/model.md`'s default
+/// landing gear (`models/gear.toml`).
+fn description_model(gear: bool) -> RobotModel {
+    if gear {
+        RobotModel::with_gear()
+    } else {
+        RobotModel::paper()
+    }
+}
+
+/// The robot as MJCF text (`cat_env::description::mjcf`): the paper robot
+/// (with `gear`, on the default landing gear's sprung feet), its yokes at
+/// `yoke_mass_kg` each (the landing's 52 g by default), its servos' stall
+/// torque `stall_torque_nm` at the servo shaft (1 N m).
 #[pyfunction]
-#[pyo3(signature = (yoke_mass_kg = None, stall_torque_nm = None))]
-fn mjcf(yoke_mass_kg: Option<f64>, stall_torque_nm: Option<f64>) -> PyResult<String> {
+#[pyo3(signature = (yoke_mass_kg = None, stall_torque_nm = None, gear = false))]
+fn mjcf(yoke_mass_kg: Option<f64>, stall_torque_nm: Option<f64>, gear: bool) -> PyResult<String> {
     let cfg = description_config(yoke_mass_kg, stall_torque_nm);
     let provenance = description_provenance("catrobot.mjcf");
-    cat_env::description::mjcf(&RobotModel::paper(), &cfg, &provenance)
+    cat_env::description::mjcf(&description_model(gear), &cfg, &provenance)
         .map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
-/// The robot as URDF text (`cat_env::description::urdf`), as [`mjcf`].
+/// The robot as URDF text (`cat_env::description::urdf`), as [`mjcf`];
+/// URDF has no springs, so `gear` is refused.
 #[pyfunction]
-#[pyo3(signature = (yoke_mass_kg = None, stall_torque_nm = None))]
-fn urdf(yoke_mass_kg: Option<f64>, stall_torque_nm: Option<f64>) -> PyResult<String> {
+#[pyo3(signature = (yoke_mass_kg = None, stall_torque_nm = None, gear = false))]
+fn urdf(yoke_mass_kg: Option<f64>, stall_torque_nm: Option<f64>, gear: bool) -> PyResult<String> {
     let cfg = description_config(yoke_mass_kg, stall_torque_nm);
     let provenance = description_provenance("catrobot.urdf");
-    cat_env::description::urdf(&RobotModel::paper(), &cfg, &provenance)
+    cat_env::description::urdf(&description_model(gear), &cfg, &provenance)
         .map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
-/// The paper robot's total mass (kg), centre of mass (m, 3) and inertia
-/// about it (kg m², 3 × 3) at shape `q` (q2, q3, q5, q7, q9, rad), in the
-/// front torso's frame, the yokes at `yoke_mass_kg` each at the waist.
+/// The paper robot's (with `gear`, the geared robot's, feet on their stops)
+/// total mass (kg), centre of mass (m, 3) and inertia about it (kg m²,
+/// 3 × 3) at shape `q` (q2, q3, q5, q7, q9, rad), in the front torso's
+/// frame, the yokes at `yoke_mass_kg` each at the waist.
 #[pyfunction]
-fn mass_properties(q: [f64; 5], yoke_mass_kg: f64) -> (f64, Vec<f64>, Vec<Vec<f64>>) {
+#[pyo3(signature = (q, yoke_mass_kg, gear = false))]
+fn mass_properties(q: [f64; 5], yoke_mass_kg: f64, gear: bool) -> (f64, Vec<f64>, Vec<Vec<f64>>) {
     let (m, com, inertia) =
-        cat_env::description::mass_properties(&RobotModel::paper(), q, yoke_mass_kg);
+        cat_env::description::mass_properties(&description_model(gear), q, yoke_mass_kg);
     let rows = (0..3)
         .map(|i| (0..3).map(|j| inertia[(i, j)]).collect())
         .collect();

@@ -35,13 +35,15 @@ def locked(model, data, q):
     return model.body_subtreemass[root], com, inertia
 
 
+@pytest.mark.parametrize("gear", [False, True])
 @pytest.mark.parametrize("yoke_mass_kg", [0.052, 1e-7])
-def test_mujocos_mass_properties_are_the_projects_at_random_shapes(yoke_mass_kg):
-    model = mujoco.MjModel.from_xml_string(catrobot.mjcf(yoke_mass_kg=yoke_mass_kg))
+def test_mujocos_mass_properties_are_the_projects_at_random_shapes(yoke_mass_kg, gear):
+    # With the gear, its feet on their stops (slide at 0): the flight's leg pair.
+    model = mujoco.MjModel.from_xml_string(catrobot.mjcf(yoke_mass_kg=yoke_mass_kg, gear=gear))
     data = mujoco.MjData(model)
     for q in random_shapes(7):
         mass, com, inertia = locked(model, data, q)
-        want_mass, want_com, want_inertia = catrobot.mass_properties(q, yoke_mass_kg)
+        want_mass, want_com, want_inertia = catrobot.mass_properties(q, yoke_mass_kg, gear=gear)
         want_com, want_inertia = np.array(want_com), np.array(want_inertia)
         assert abs(mass - want_mass) <= 1e-9 * want_mass
         np.testing.assert_allclose(com, want_com, rtol=0, atol=1e-9 * 0.15)
@@ -63,6 +65,41 @@ def test_mujoco_loads_and_steps_the_robot_without_a_warning():
         mujoco.mj_step(model, data)
     assert all(w.number == 0 for w in data.warning), [w.number for w in data.warning]
     assert np.isfinite(data.qpos).all()
+
+
+FEET = [f"{legs}_{side}_foot" for legs in ("fore_legs", "hind_legs") for side in ("left", "right")]
+
+
+def test_the_geared_robot_falls_with_its_feet_on_their_stops_and_lands_on_them():
+    model = mujoco.MjModel.from_xml_string(catrobot.mjcf(gear=True))
+    data = mujoco.MjData(model)
+    assert [model.joint(i).name for i in range(model.njnt)] == [
+        "root", "q2", FEET[0], FEET[1], "q5", "q7", "q9", "q3", FEET[2], FEET[3]
+    ]
+    slides = [model.joint(f).qposadr[0] for f in FEET]
+    np.testing.assert_allclose(model.jnt_range[[model.joint(f).id for f in FEET]], [[0, 0.05]] * 4)
+    # In flight the preload holds each foot on its stop: the flight's rigid leg pair.
+    for _ in range(2000):
+        mujoco.mj_step(model, data)
+    assert data.ncon == 0
+    assert np.abs(data.qpos[slides]).max() < 2e-5, data.qpos[slides]
+    # Falling on, the feet meet the ground first and are pushed in along their struts.
+    ground = model.geom("ground").id
+    first, stroke = None, 0.0
+    while first is None or data.time < first + 0.1:
+        mujoco.mj_step(model, data)
+        if data.ncon and first is None:
+            first = data.time
+            touching = {model.geom(c.geom2 if c.geom1 == ground else c.geom1).name for c in data.contact[: data.ncon]}
+            assert touching <= set(FEET), touching
+        stroke = max(stroke, data.qpos[slides].max())
+    assert all(w.number == 0 for w in data.warning), [w.number for w in data.warning]
+    assert 0.005 < stroke <= 0.05 + 1e-3, stroke
+
+
+def test_the_urdf_refuses_the_gears_springs_by_name():
+    with pytest.raises(ValueError, match="gear.spring_n_per_m"):
+        catrobot.urdf(gear=True)
 
 
 @pytest.mark.parametrize("yoke_mass_kg", [0.0, -1.0, float("nan"), 1e300])
@@ -135,3 +172,36 @@ def test_mujoco_flies_the_papers_schedule_to_the_exact_flip():
     # First order in MuJoCo's step: twice the step, twice the error.
     coarse, _ = mujoco_flip(2e-5)
     assert 1.8 < (coarse - exact) / (flip - exact) < 2.2, (coarse, flip, exact)
+
+
+def still_drop_stands(xml, roll_deg, contact_s=0.001, timestep=1e-4):
+    """Drop the robot of `xml` still from a 2 m centre-of-mass height, rolled
+    by `roll_deg`, on a ground of contact time constant `contact_s`, the
+    servos holding; 1.0 s after the first contact, is it at rest, upright
+    (both halves within 30°) and touching the ground with no torso half?"""
+    xml = xml.replace('timestep="0.0002"', f'timestep="{timestep!r}"').replace(
+        'integrator="implicitfast"/>',
+        f'integrator="implicitfast" o_solref="{contact_s!r} 1"><flag override="enable"/></option>',
+    )
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    mujoco.mju_axisAngle2Quat(data.qpos[3:7], np.array([1.0, 0, 0]), np.radians(roll_deg))
+    mujoco.mj_forward(model, data)
+    data.qpos[2] += 2.0 - data.subtree_com[model.body("front_torso").id][2]
+    first = None
+    while first is None or data.time < first + 1.0:
+        mujoco.mj_step(model, data)
+        if data.ncon and first is None:
+            first = data.time
+    ground = model.geom("ground").id
+    touching = {model.body(model.geom_bodyid[c.geom2 if c.geom1 == ground else c.geom1]).name for c in data.contact[: data.ncon]}
+    upright = all(data.xmat[model.body(b).id][8] > np.cos(np.radians(30)) for b in ("front_torso", "back_torso"))
+    still = np.abs(data.qvel).max() < 0.05
+    return still and upright and bool(touching) and not touching & {"front_torso", "back_torso"}
+
+
+def test_on_a_stiff_ground_the_gear_stands_where_the_rigid_legs_fall():
+    # studies/mujoco_gear: on a 1 ms contact the rigid legs fall from 0.5° of
+    # roll; the default gear's sprung feet on their wide footprint stand.
+    assert not still_drop_stands(catrobot.mjcf(stall_torque_nm=2.0), 5.0)
+    assert still_drop_stands(catrobot.mjcf(stall_torque_nm=2.0, gear=True), 5.0)

@@ -5,7 +5,7 @@
 //! height, and rapier's own settings (substeps, friction).
 //!
 //! `cargo run --release -p studies --bin landing_gear -- [TABLE]`, TABLE one
-//! of `footprint`, `spring`, `torque`, `height`, `contact`, `waist`, `probe`
+//! of `footprint`, `spring`, `torque`, `height`, `contact`, `stiff`, `waist`, `probe`
 //! (all of them without one). Each row reports the tolerance (every tilt up
 //! to it stands, in 1° steps), and at 3° of roll the peak ground force, the
 //! largest stroke and whether the robot bounced.
@@ -30,7 +30,15 @@ struct Case {
     height_m: f64,
 }
 
-fn drop(case: &Case, axis: &str, tilt_deg: f64) -> (Flight, LandingReport) {
+/// A still drop landed for 1.0 s; the landing's error when it diverges.
+fn drop(
+    case: &Case,
+    axis: &str,
+    tilt_deg: f64,
+) -> (
+    Flight,
+    Result<LandingReport, cat_env::landing::LandingError>,
+) {
     let axis = match axis {
         "roll" => Vector3::x_axis(),
         _ => Vector3::y_axis(),
@@ -49,36 +57,49 @@ fn drop(case: &Case, axis: &str, tilt_deg: f64) -> (Flight, LandingReport) {
         duration_s: 1.0,
         ..case.landing
     };
-    let r = Landing::start(&f, cfg).unwrap().finish().unwrap();
+    let r = Landing::start(&f, cfg).unwrap().finish();
     (f, r)
 }
 
 /// The largest tilt about `axis` up to which every tilt tried stands, and
 /// how many of the tilts tried stand (the edge is chaotic: some larger
-/// tilts stand where a smaller one falls).
+/// tilts stand where a smaller one falls). A landing that diverges counts
+/// as a fall, and the count of them is given.
 fn tolerance(case: &Case, axis: &str) -> String {
-    let stands: Vec<bool> = TILTS_DEG
+    let landed: Vec<Option<bool>> = TILTS_DEG
         .par_iter()
-        .map(|&t| drop(case, axis, t).1.on_feet)
+        .map(|&t| drop(case, axis, t).1.ok().map(|r| r.on_feet))
         .collect();
+    let stands: Vec<bool> = landed.iter().map(|s| *s == Some(true)).collect();
     let n = stands.iter().filter(|&&s| s).count();
+    let diverged = landed.iter().filter(|s| s.is_none()).count();
+    let diverged = if diverged > 0 {
+        format!(", {diverged} diverged")
+    } else {
+        String::new()
+    };
     let edge = match stands.iter().position(|s| !s) {
         Some(0) => "falls at 0°".into(),
         Some(k) => format!("{:.0}°", TILTS_DEG[k - 1]),
         None => format!("≥ {:.0}°", TILTS_DEG[TILTS_DEG.len() - 1]),
     };
-    format!("{edge} ({n}/{})", TILTS_DEG.len())
+    format!("{edge} ({n}/{}{diverged})", TILTS_DEG.len())
 }
 
 fn row(name: &str, case: &Case) -> String {
-    let (_, r) = drop(case, "roll", 3.0);
+    let at_3 = match drop(case, "roll", 3.0).1 {
+        Ok(r) => format!(
+            "{:.2} | {:.1} | {}",
+            r.peak_force_n / 1000.0,
+            r.peak_stroke_m * 100.0,
+            if r.bounced { "yes" } else { "no" }
+        ),
+        Err(_) => "diverged | | ".into(),
+    };
     format!(
-        "| {name} | {} | {} | {:.2} | {:.1} | {} |",
+        "| {name} | {} | {} | {at_3} |",
         tolerance(case, "roll"),
         tolerance(case, "pitch"),
-        r.peak_force_n / 1000.0,
-        r.peak_stroke_m * 100.0,
-        if r.bounced { "yes" } else { "no" }
     )
 }
 
@@ -118,6 +139,7 @@ fn main() {
         let case = base(RobotModel::with_gear(), 2.0);
         for t in [0.0, 2.0, 5.0, 8.0] {
             let (f, r) = drop(&case, "roll", t);
+            let r = r.unwrap();
             println!(
                 "roll {t}: td {:?} on_feet {} tilts {:.1}/{:.1} force {:.0} N stroke {:.3} bounced {} rest {:?}",
                 f.touchdown().unwrap().body_name(),
@@ -132,7 +154,7 @@ fn main() {
         }
     }
     if want("footprint") {
-        println!("\nFootprint and travel (16000 N/m, 300 N s/m, 20 N preload, 2 N m):\n");
+        println!("\nFootprint and travel (3000 N/m, 300 N s/m, 20 N preload, 2 N m):\n");
         header();
         println!(
             "{}",
@@ -206,6 +228,25 @@ fn main() {
                 case.landing.substeps = sub;
                 case.landing.friction = mu;
                 println!("{}", row(&label, &case));
+            }
+        }
+    }
+    if want("stiff") {
+        println!(
+            "\nSpring and damping on stiffer contacts (±8 cm, 5 cm travel, 20 N preload, 2 N m):\n"
+        );
+        header();
+        for hz in [30.0, 100.0, 300.0] {
+            for k in [2000.0, 3000.0, 4000.0, 8000.0, 16000.0] {
+                for c in [200.0, 300.0, 400.0] {
+                    let m = geared(|g| {
+                        g.spring_n_per_m = k;
+                        g.damping_ns_per_m = c;
+                    });
+                    let mut case = base(m, 2.0);
+                    case.landing.contact_hz = hz;
+                    println!("{}", row(&format!("{hz} Hz: {k} N/m, {c} N s/m"), &case));
+                }
             }
         }
     }

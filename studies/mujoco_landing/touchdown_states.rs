@@ -1,6 +1,9 @@
-//! The committed robust policy's touch-downs, for landing them in MuJoCo:
+//! A committed robust policy's touch-downs, for landing them in MuJoCo:
 //! 200 robust releases (`policies eval --preset robust --seed 12345`'s
-//! first 200), each flown by `results/train_robust/policy` to touch-down.
+//! first 200), each flown to touch-down by the policy in the directory the
+//! first argument names (default `results/train_robust/policy`), on the
+//! policy's own robot (with its landing gear, if it has one), or on the robot
+//! of the model TOML the second argument names.
 //! For each, a JSON object holds the release's own robot as MJCF (at 1 and
 //! 2 N·m of servo stall torque), the exact
 //! state at touch-down (the front torso's origin, rotation and velocities in
@@ -8,6 +11,7 @@
 //! at 1 and 2 N·m, servos holding. `run.py --robust` lands them in MuJoCo.
 //!
 //! `cargo run --release -p studies --bin touchdown_states > studies/mujoco_landing/touchdown_states.json`
+//! `cargo run --release -p studies --bin touchdown_states -- results/train_robust_gear/policy models/gear.toml > studies/mujoco_gear/touchdown_states.json`
 
 use cat_env::dynamics::FRONT;
 use cat_env::landing::{Landing, LandingConfig};
@@ -23,8 +27,15 @@ fn main() -> anyhow::Result<()> {
     let top = Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()
         .expect("the workspace");
-    let policy = LearnedPolicy::load(&top.join("results/train_robust/policy"))?;
-    let mut cfg = EnvConfig::for_preset(Preset::Robust, policy.meta.model, ActionMode::ServoRates);
+    let dir = std::env::args()
+        .nth(1)
+        .unwrap_or("results/train_robust/policy".into());
+    let policy = LearnedPolicy::load(&top.join(&dir))?;
+    let model = match std::env::args().nth(2) {
+        Some(path) => cat_env::RobotModel::load(&top.join(path))?,
+        None => policy.meta.model,
+    };
+    let mut cfg = EnvConfig::for_preset(Preset::Robust, model, ActionMode::ServoRates);
     cfg.control_hz = policy.meta.control_hz;
     cfg.max_time_s = policy.meta.max_time_s;
     let rows: Vec<anyhow::Result<serde_json::Value>> = (0..RELEASES)
@@ -86,6 +97,7 @@ fn main() -> anyhow::Result<()> {
         "{}",
         serde_json::to_string(&serde_json::json!({
             "provenance": cat_policies::provenance(),
+            "policy": dir,
             "releases": rows,
         }))?
     );
