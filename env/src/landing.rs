@@ -64,6 +64,10 @@ pub struct LandingConfig {
     pub stiffness_nm_per_rad: f64,
     /// Servo rate gain, joint side, N m s/rad.
     pub damping_nms_per_rad: f64,
+    /// A flexible waist: the bend servo 7's position gain, N m/rad, in
+    /// place of `stiffness_nm_per_rad` (None: the waist is as stiff as the
+    /// other servos).
+    pub waist_stiffness_nm_per_rad: Option<f64>,
     pub friction: f64,
     pub restitution: f64,
     /// Natural frequency of rapier's contact regularisation, Hz: rapier
@@ -95,6 +99,7 @@ impl Default for LandingConfig {
             stall_torque_nm: 1.0,
             stiffness_nm_per_rad: 20.0,
             damping_nms_per_rad: 0.3,
+            waist_stiffness_nm_per_rad: None,
             friction: 0.8,
             restitution: 0.0,
             contact_hz: 30.0,
@@ -116,7 +121,7 @@ impl LandingConfig {
             )))
         };
         let within = |v: f64, lo: f64, hi: f64| (lo..=hi).contains(&v);
-        let checks: [(&str, f64, bool, &str); 12] = [
+        let checks: [(&str, f64, bool, &str); 13] = [
             (
                 "contact_hz",
                 self.contact_hz,
@@ -157,6 +162,12 @@ impl LandingConfig {
                 "stiffness_nm_per_rad",
                 self.stiffness_nm_per_rad,
                 within(self.stiffness_nm_per_rad, 0.0, 1e6),
+                "in [0, 1e6] N m/rad",
+            ),
+            (
+                "waist_stiffness_nm_per_rad",
+                self.waist_stiffness_nm_per_rad.unwrap_or(0.0),
+                within(self.waist_stiffness_nm_per_rad.unwrap_or(0.0), 0.0, 1e6),
                 "in [0, 1e6] N m/rad",
             ),
             (
@@ -411,12 +422,17 @@ impl Landing {
         let u = self.robot.foot_compression_m();
         let ud = self.robot.foot_rates_m_s();
         let nf = u.len();
-        let pd = k * dt * dt + c * dt;
         let mut explicit = DVector::zeros(5 + nf);
-        let mut gain = DVector::from_element(5 + nf, pd);
+        let mut gain = DVector::zeros(5 + nf);
         for j in 0..5 {
             let r = &self.servo_ref[j];
+            // Servo 7 bends the waist (joint order q2, q3, q5, q7, q9).
+            let k = match (j, self.cfg.waist_stiffness_nm_per_rad) {
+                (3, Some(kw)) => kw,
+                _ => k,
+            };
             explicit[j] = k * (r.angle - q[j] - dt * qd[j]) + c * (r.rate - qd[j]);
+            gain[j] = k * dt * dt + c * dt;
         }
         if let Some(g) = self.robot.gear() {
             let (kf, cf) = (g.spring_n_per_m, g.damping_ns_per_m);

@@ -221,3 +221,35 @@ fn the_gears_standing_holds_across_substeps_and_friction() {
         }
     }
 }
+
+#[test]
+fn a_waist_as_stiff_as_the_servos_is_no_waist_and_a_bad_one_is_refused_by_name() {
+    let release = Release {
+        attitude: UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 3f64.to_radians()),
+        shape_rad: [0.0; 5],
+        ..Release::paper()
+    };
+    let mut f = Flight::new(&RobotModel::with_gear(), &release, FlightConfig::default()).unwrap();
+    while f.touchdown().is_none() {
+        f.advance(0.01);
+    }
+    let land = |waist: Option<f64>| {
+        let cfg = LandingConfig {
+            duration_s: 0.2,
+            waist_stiffness_nm_per_rad: waist,
+            ..LandingConfig::default()
+        };
+        Landing::start(&f, cfg).map(|mut l| l.finish())
+    };
+    let same = land(Some(LandingConfig::default().stiffness_nm_per_rad));
+    assert_eq!(same.unwrap().unwrap(), land(None).unwrap().unwrap());
+    // A softer waist is another landing.
+    assert_ne!(
+        land(Some(0.5)).unwrap().unwrap(),
+        land(None).unwrap().unwrap()
+    );
+    for bad in [-1.0, f64::NAN] {
+        let err = land(Some(bad)).unwrap_err().to_string();
+        assert!(err.contains("waist_stiffness_nm_per_rad"), "{err}");
+    }
+}

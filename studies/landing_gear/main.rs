@@ -231,6 +231,28 @@ fn main() {
             }
         }
     }
+    if want("waist") {
+        println!(
+            "\nA flexible waist: the bend servo's position gain (the others' 20 N m/rad), 2 N m:\n"
+        );
+        header();
+        for (name, model) in [
+            ("gear", RobotModel::with_gear()),
+            ("rigid", RobotModel::paper()),
+        ] {
+            for hz in [30.0, 300.0] {
+                for kw in [20.0, 5.0, 2.0, 0.5] {
+                    let mut case = base(model, 2.0);
+                    case.landing.contact_hz = hz;
+                    case.landing.waist_stiffness_nm_per_rad = Some(kw);
+                    println!(
+                        "{}",
+                        row(&format!("{name}, {hz} Hz: waist {kw} N m/rad"), &case)
+                    );
+                }
+            }
+        }
+    }
     if want("stiff") {
         println!(
             "\nSpring and damping on stiffer contacts (±8 cm, 5 cm travel, 20 N preload, 2 N m):\n"
