@@ -3,7 +3,8 @@
 //! first 200), each flown to touch-down by the policy in the directory the
 //! first argument names (default `results/train_robust/policy`), on the
 //! policy's own robot (with its landing gear, if it has one), or on the robot
-//! of the model TOML the second argument names.
+//! of the model TOML the second argument names. With a third argument
+//! `exact`, it flies the model's exact drop (the `paper` preset) once instead.
 //! For each, a JSON object holds the release's own robot as MJCF (at 1 and
 //! 2 N·m of servo stall torque), the exact
 //! state at touch-down (the front torso's origin, rotation and velocities in
@@ -35,10 +36,15 @@ fn main() -> anyhow::Result<()> {
         Some(path) => cat_env::RobotModel::load(&top.join(path))?,
         None => policy.meta.model,
     };
-    let mut cfg = EnvConfig::for_preset(Preset::Robust, model, ActionMode::ServoRates);
+    let exact = std::env::args().nth(3).as_deref() == Some("exact");
+    let (preset, releases) = match exact {
+        true => (Preset::Paper, 1),
+        false => (Preset::Robust, RELEASES),
+    };
+    let mut cfg = EnvConfig::for_preset(preset, model, ActionMode::ServoRates);
     cfg.control_hz = policy.meta.control_hz;
     cfg.max_time_s = policy.meta.max_time_s;
-    let rows: Vec<anyhow::Result<serde_json::Value>> = (0..RELEASES)
+    let rows: Vec<anyhow::Result<serde_json::Value>> = (0..releases)
         .into_par_iter()
         .map(|i| {
             let seed = cat_env::vec_env::derive_seed(SEED, i);
@@ -72,7 +78,7 @@ fn main() -> anyhow::Result<()> {
             for stall in [1.0, 2.0] {
                 let mut description = cat_env::description::DescriptionConfig::default();
                 description.landing.stall_torque_nm = stall;
-                let provenance = format!("release {i} of the robust preset, seed {SEED}");
+                let provenance = format!("release {i} of the {preset} preset, seed {SEED}");
                 let xml = cat_env::description::mjcf(&model, &description, &provenance)?;
                 mjcf.insert(format!("{stall}"), xml.into());
             }
