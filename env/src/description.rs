@@ -97,8 +97,8 @@ pub fn mjcf(
     let mp = checked(model, cfg)?;
     let (hh, rr) = (mp.torso_length, mp.torso_radius);
     let (r, h) = (mp.leg_radius, mp.leg_length);
-    let (m_t, m_l) = (model.torso.mass_kg, model.legs.mass_kg);
-    let (ti, li) = (mp.inertia_body[0], mp.inertia_body[2]);
+    let m_t = model.torso.mass_kg;
+    let ti = mp.inertia_body[0];
     let legs_range = model.limits.leg_swing_rad;
     let bend_range = model.limits.waist_bend_rad;
     let gear = model.servos.leg_gear_ratio;
@@ -122,13 +122,9 @@ pub fn mjcf(
     // The leg pair: its frame at the pivot, the legs along −z at ±(R − r) y.
     // With a gear, the body is the legs and the crossbar, and the feet are
     // bodies of their own on their slide joints.
-    let carrier = model
-        .gear
-        .as_ref()
-        .map(|g| crate::gear::legs_and_crossbar(model, g));
-    let (leg_mass, leg_com, leg_inertia) = match &carrier {
-        Some(c) => (c.mass_kg, c.com_from_pivot_m, c.inertia.into()),
-        None => (m_l, h / 2.0, li),
+    let carrier = match &model.gear {
+        Some(g) => crate::gear::legs_and_crossbar(model, g),
+        None => crate::gear::leg_mass(model),
     };
     let legs = |name: &str, joint: &str| {
         let off = rr - r;
@@ -142,11 +138,11 @@ pub fn mjcf(
             n(-(rr + r)),
             n(legs_range[0]),
             n(legs_range[1]),
-            n(-leg_com),
-            n(leg_mass),
-            n(leg_inertia.x),
-            n(leg_inertia.y),
-            n(leg_inertia.z),
+            n(-carrier.com_from_pivot_m),
+            n(carrier.mass_kg),
+            n(carrier.inertia[0]),
+            n(carrier.inertia[1]),
+            n(carrier.inertia[2]),
             n(off),
             n(off),
             n(-h),

@@ -460,7 +460,8 @@ impl Landing {
             self.robot.set_foot_forces(&foot_force);
         }
         self.robot.step();
-        for &uf in &self.robot.foot_compression_m() {
+        let u = self.robot.foot_compression_m();
+        for &uf in &u {
             self.peak_stroke = self.peak_stroke.max(uf);
         }
         let qd_before = qd;
@@ -493,13 +494,7 @@ impl Landing {
                 slip_rad: std::array::from_fn(|j| q[j] - self.servo_ref[j].angle),
                 ground_force_n: force.norm(),
                 kinetic_energy_j: self.robot.kinetic_energy(),
-                foot_compression_m: {
-                    let mut u = [0.0; 4];
-                    for (u, c) in u.iter_mut().zip(self.robot.foot_compression_m()) {
-                        *u = c;
-                    }
-                    u
-                },
+                foot_compression_m: std::array::from_fn(|f| u.get(f).copied().unwrap_or(0.0)),
                 poses: self.robot.body_poses(),
             });
         }

@@ -51,6 +51,27 @@ fn insert_joint(
     Ok(joints.rigid_body_link(child).expect("inserted").id)
 }
 
+/// A joint of kind `mask` from body `parent` to body `child` at `point` (S,
+/// the reference pose), its x axis along `axis`: frame 1 in the parent and
+/// frame 2 in the child are the same world frame at the reference pose, and
+/// the two bodies do not collide. Returns the joint and its two frames.
+fn joint_at(
+    ref_pose: &[Isometry3<f64>],
+    (parent, child): (usize, usize),
+    point: &Vector3<f64>,
+    axis: &Vector3<f64>,
+    mask: rp::JointAxesMask,
+) -> (rp::GenericJoint, Isometry3<f64>, Isometry3<f64>) {
+    let joint_in_s = Isometry3::from_parts((*point).into(), frame_with_x(axis));
+    let frame1 = ref_pose[parent].inverse() * joint_in_s;
+    let frame2 = ref_pose[child].inverse() * joint_in_s;
+    let mut data = rp::GenericJoint::new(mask);
+    data.set_local_frame1(frame1)
+        .set_local_frame2(frame2)
+        .set_contacts_enabled(false);
+    (data, frame1, frame2)
+}
+
 /// A rotation whose x axis is `axis` (unit).
 fn frame_with_x(axis: &Vector3<f64>) -> UnitQuaternion<f64> {
     let x = axis.normalize();
@@ -272,14 +293,13 @@ impl RapierRobot {
         let mut joints = [(0, 0, Isometry3::identity(), Isometry3::identity(), 0); 5];
         for &j in &INSERT_ORDER {
             let (parent, child, axis, pivot) = layout[j];
-            // Frame 1 in the parent, frame 2 in the child: the same world frame at q = 0.
-            let joint_in_s = Isometry3::from_parts(pivot.into(), frame_with_x(&axis));
-            let frame1 = ref_pose[parent].inverse() * joint_in_s;
-            let frame2 = ref_pose[child].inverse() * joint_in_s;
-            let mut data = rp::GenericJoint::new(rp::JointAxesMask::LOCKED_REVOLUTE_AXES);
-            data.set_local_frame1(frame1)
-                .set_local_frame2(frame2)
-                .set_contacts_enabled(false);
+            let (mut data, frame1, frame2) = joint_at(
+                &ref_pose,
+                (parent, child),
+                &pivot,
+                &axis,
+                rp::JointAxesMask::LOCKED_REVOLUTE_AXES,
+            );
             let range = model.joint_ranges()[j];
             if range[0].is_finite() && range[1].is_finite() {
                 data.set_limits(rp::JointAxis::AngX, range);
@@ -301,14 +321,14 @@ impl RapierRobot {
         for &(leg, body, axis, centre) in &foot_layout {
             let gear = model.gear.expect("feet come with a gear");
             // x along +z_L: a positive coordinate pushes the foot in.
-            let joint_in_s = Isometry3::from_parts(centre.into(), frame_with_x(&axis));
-            let frame1 = ref_pose[leg].inverse() * joint_in_s;
-            let frame2 = ref_pose[body].inverse() * joint_in_s;
-            let mut data = rp::GenericJoint::new(rp::JointAxesMask::LOCKED_PRISMATIC_AXES);
-            data.set_local_frame1(frame1)
-                .set_local_frame2(frame2)
-                .set_contacts_enabled(false)
-                .set_limits(rp::JointAxis::LinX, [0.0, gear.travel_m]);
+            let (mut data, frame1, frame2) = joint_at(
+                &ref_pose,
+                (leg, body),
+                &centre,
+                &axis,
+                rp::JointAxesMask::LOCKED_PRISMATIC_AXES,
+            );
+            data.set_limits(rp::JointAxis::LinX, [0.0, gear.travel_m]);
             let link = insert_joint(&mut multibody_joints, handles[leg], handles[body], data)?;
             feet.push(super::FootJoint {
                 leg,

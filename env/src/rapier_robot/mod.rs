@@ -120,6 +120,13 @@ pub enum LandingError {
 /// frame 2 (in the child), and its multibody link id.
 type ServoJoint = (usize, usize, Isometry3<f64>, Isometry3<f64>, usize);
 
+/// Degree-of-freedom index of the one-degree-of-freedom joint of multibody
+/// link `link` in the generalized velocity: the free root's 6 come first,
+/// then one per link in insertion order.
+fn link_dof(link: usize) -> usize {
+    5 + link
+}
+
 /// The gear's feet, in the order of [`RapierRobot::foot_compression_m`].
 pub const FOOT_NAMES: [&str; 4] = ["fore_left", "fore_right", "hind_left", "hind_right"];
 /// rapier body indices of the feet, after the yokes.
@@ -232,10 +239,9 @@ impl RapierRobot {
             .expect("the robot's multibody")
     }
 
-    /// Degree-of-freedom index of servo joint `j` in the generalized velocity
-    /// (the free root's 6 come first, then one per link in insertion order).
+    /// Degree-of-freedom index of servo joint `j` in the generalized velocity.
     fn dof(&self, j: usize) -> usize {
-        5 + self.joints[j].4
+        link_dof(self.joints[j].4)
     }
 
     /// Set the whole state: the front half's pose (its centre of mass, world),
@@ -264,7 +270,7 @@ impl RapierRobot {
         let feet: Vec<(usize, f64)> = self
             .feet
             .iter()
-            .map(|f| 5 + f.link)
+            .map(|f| link_dof(f.link))
             .zip(self.foot_compression_m())
             .collect();
         let mb = self.multibody_mut();
@@ -401,7 +407,7 @@ impl RapierRobot {
     /// How fast each foot is pushed in, m/s.
     pub fn foot_rates_m_s(&self) -> Vec<f64> {
         let v = self.multibody().generalized_velocity();
-        self.feet.iter().map(|f| v[5 + f.link]).collect()
+        self.feet.iter().map(|f| v[link_dof(f.link)]).collect()
     }
 
     /// The internal degrees of freedom's block of the inverse generalized
@@ -421,7 +427,7 @@ impl RapierRobot {
         }
         let dofs: Vec<usize> = (0..5)
             .map(|j| self.dof(j))
-            .chain(self.feet.iter().map(|f| 5 + f.link))
+            .chain(self.feet.iter().map(|f| link_dof(f.link)))
             .collect();
         let k = dofs.len();
         // M⁻¹ S: the answer of every degree of freedom to each internal one.

@@ -5,7 +5,6 @@
 use super::{RapierRobot, RapierRobotConfig};
 use crate::dynamics::{BACK, FRONT};
 use crate::metrics::{belly_normal, tilt_deg};
-use crate::model::RobotModel;
 use nalgebra::{DVector, Matrix3, Vector3};
 
 impl RapierRobot {
@@ -57,18 +56,16 @@ impl RapierRobot {
     /// with a gear, a leg pair's position is where the flight puts its
     /// centre of mass, with the feet on their stops.
     pub fn body_poses(&self) -> crate::render::BodyPoses {
+        // How much further from the pivot the flight's leg pair (feet
+        // included) has its centre of mass than the rapier leg body, m.
+        let shift = self.gear().map_or(0.0, |g| {
+            crate::gear::leg_mass(&self.model).com_from_pivot_m
+                - crate::gear::legs_and_crossbar(&self.model, g).com_from_pivot_m
+        });
         std::array::from_fn(|i| {
             let (p, r) = (self.body_position(i), self.body_rotation(i));
-            match (self.gear(), i) {
-                (Some(g), 2 | 3) => {
-                    let model = RobotModel {
-                        gear: Some(*g),
-                        ..self.model
-                    };
-                    let flight = crate::gear::leg_mass(&model).com_from_pivot_m;
-                    let here = crate::gear::legs_and_crossbar(&model, g).com_from_pivot_m;
-                    (p - (flight - here) * r.column(2), r)
-                }
+            match i {
+                2 | 3 => (p - shift * r.column(2), r),
                 _ => (p, r),
             }
         })
