@@ -57,11 +57,12 @@ def main():
     ap.add_argument("--out", type=pathlib.Path, help="also write the rows as JSON here")
     args = ap.parse_args()
     n, secs = args.envs, args.seconds
+    # Hopper needs all of gymnasium[mujoco] (mujoco itself, imageio, ...).
     try:
-        import mujoco  # noqa: F401
-
+        gym.make("Hopper-v5").close()
         have_mujoco = True
-    except ImportError:
+    except (ImportError, gym.error.DependencyNotInstalled) as e:
+        print(f"the Hopper rows are skipped: {e}", file=sys.stderr)
         have_mujoco = False
 
     def hopper(mode):
@@ -96,7 +97,7 @@ def main():
     print(f"{'env':58s} {'median':>10s} {'range':>21s}   steps/s")
     for name, vals in samples.items():
         if vals[0] is None:
-            print(f"{name:58s} {'skipped (no mujoco)':>32s}")
+            print(f"{name:58s} {'skipped (no gymnasium[mujoco])':>32s}")
             table.append({"env": name, "steps_per_s": None})
             continue
         med = float(np.median(vals))

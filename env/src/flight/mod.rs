@@ -448,7 +448,7 @@ impl Flight {
         let h = seg / n as f64;
         let t_seg = self.time;
         self.elapsed_in_segment = 0.0;
-        let mut shape0 = self.shape;
+        // `self.shape` is each step's start: the segment's, then the last end.
         // With L = 0, ω depends on the shape alone, so a step's last power
         // is the next one's first.
         let mut p_start = None;
@@ -456,11 +456,12 @@ impl Flight {
             let tau0 = k as f64 * h;
             let mid = self.shape_at(start, accel, tau0 + 0.5 * h);
             let end = self.shape_at(start, accel, tau0 + h);
-            let step = self.rk4(&self.attitude, &shape0, &mid, &end, h, p_start);
+            let step = self.rk4(&self.attitude, &self.shape, &mid, &end, h, p_start);
             if self.cfg.ground {
                 let t1 = t_seg + tau0 + h;
                 let (z, _) = self.lowest_point(&step.attitude, &end, t1);
                 if z <= 0.0 {
+                    let shape0 = self.shape;
                     self.locate_touchdown(start, accel, &shape0, t_seg, tau0, h);
                     return;
                 }
@@ -468,7 +469,6 @@ impl Flight {
             p_start = self.l_is_zero.then_some(step.power_end);
             self.commit(step, end, t_seg + tau0 + h);
             self.elapsed_in_segment = tau0 + h;
-            shape0 = end;
         }
     }
 
