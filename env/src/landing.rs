@@ -257,6 +257,10 @@ pub struct LandingReport {
     pub peak_stroke_m: f64,
     /// Whether the whole robot left the ground again after its first contact.
     pub bounced: bool,
+    /// When rapier blew up (its mechanical energy ten times the hand-over's),
+    /// s after touch-down: the landing stopped there, and is not on its feet.
+    /// More substeps or a softer contact avoid it.
+    pub diverged_at_s: Option<f64>,
 }
 
 /// The landing at one rapier step.
@@ -310,6 +314,8 @@ pub struct Landing {
     /// Whether the robot has touched the ground in rapier yet, and left it since.
     touched: bool,
     bounced: bool,
+    /// When rapier blew up, s after touch-down (the landing ends there).
+    diverged_at_s: Option<f64>,
 }
 
 impl Landing {
@@ -363,6 +369,7 @@ impl Landing {
             peak_stroke: 0.0,
             touched: false,
             bounced: false,
+            diverged_at_s: None,
         })
     }
 
@@ -384,13 +391,17 @@ impl Landing {
     }
 
     /// Simulate `duration` more seconds (whole rapier steps). Returns whether
-    /// the landing's duration is over.
+    /// the landing is over: its duration run out, or rapier blown up
+    /// ([`LandingReport::diverged_at_s`]).
     pub fn advance(&mut self, duration: f64) -> Result<bool, LandingError> {
+        if self.diverged_at_s.is_some() {
+            return Ok(true);
+        }
         let dt = self.robot.step_s();
         // Against a clock of requested time, so that rounding to whole steps
         // does not add up over many calls.
         self.requested = (self.requested + duration).min(self.cfg.duration_s);
-        while self.robot.time_s() + 0.5 * dt < self.requested {
+        while self.diverged_at_s.is_none() && self.robot.time_s() + 0.5 * dt < self.requested {
             self.substep()?;
         }
         Ok(self.is_over())
@@ -402,9 +413,10 @@ impl Landing {
         Ok(self.report())
     }
 
-    /// Whether the landing's duration is over.
+    /// Whether the landing is over: its duration run out, or rapier blown up.
     pub fn is_over(&self) -> bool {
-        self.robot.time_s() + 0.5 * self.robot.step_s() >= self.cfg.duration_s
+        self.diverged_at_s.is_some()
+            || self.robot.time_s() + 0.5 * self.robot.step_s() >= self.cfg.duration_s
     }
 
     fn substep(&mut self) -> Result<(), LandingError> {
@@ -511,10 +523,7 @@ impl Landing {
         // is a blow-up.
         let ke = self.robot.mechanical_energy();
         if !ke.is_finite() || ke > self.ke_guard {
-            return Err(LandingError::Diverged {
-                time_s: self.robot.time_s(),
-                what: format!("mechanical energy {ke:.3e} J"),
-            });
+            self.diverged_at_s = Some(self.robot.time_s());
         }
         Ok(())
     }
@@ -575,6 +584,7 @@ impl Landing {
         });
         let t = &self.touching;
         let a_leg_touches = t[FORE_LEGS] || t[HIND_LEGS];
+        let at_rest = at_rest && self.diverged_at_s.is_none();
         let on_feet = at_rest
             && tf <= self.cfg.rest_tilt_deg
             && tb <= self.cfg.rest_tilt_deg
@@ -596,6 +606,7 @@ impl Landing {
             resting_on: self.touching,
             peak_stroke_m: self.peak_stroke,
             bounced: self.bounced,
+            diverged_at_s: self.diverged_at_s,
         }
     }
 }

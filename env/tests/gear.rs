@@ -253,3 +253,38 @@ fn a_waist_as_stiff_as_the_servos_is_no_waist_and_a_bad_one_is_refused_by_name()
         assert!(err.contains("waist_stiffness_nm_per_rad"), "{err}");
     }
 }
+
+#[test]
+fn a_landing_that_blows_up_ends_there_as_a_fall() {
+    // A 1e5 Hz contact solved in one 20 ms substep: rapier cannot hold it.
+    let release = Release {
+        attitude: UnitQuaternion::identity(),
+        shape_rad: [0.0; 5],
+        ..Release::paper()
+    };
+    let mut f = Flight::new(&RobotModel::with_gear(), &release, FlightConfig::default()).unwrap();
+    while f.touchdown().is_none() {
+        f.advance(0.01);
+    }
+    let cfg = LandingConfig {
+        duration_s: 1.0,
+        substeps: 1,
+        contact_hz: 1e5,
+        ..LandingConfig::default()
+    };
+    let mut landing = Landing::start(&f, cfg).unwrap();
+    let r = landing.finish().unwrap();
+    let at = r.diverged_at_s.expect("this landing blows up");
+    assert!(at > 0.0 && at < 1.0, "{at}");
+    assert!(!r.on_feet && !r.at_rest, "{r:?}");
+    assert!(landing.is_over());
+    // It stops where it blew up: no more steps.
+    assert!(landing.advance(0.5).unwrap());
+    assert_eq!(landing.report().duration_s, r.duration_s);
+    // The well-posed landing of the same drop does not.
+    let fine = Landing::start(&f, LandingConfig::default())
+        .unwrap()
+        .finish()
+        .unwrap();
+    assert_eq!(fine.diverged_at_s, None);
+}

@@ -227,7 +227,7 @@ pub fn episodes_csv(episodes: &[Episode]) -> String {
 
 /// The columns a rapier landing adds to each row of [`episodes_csv_rows`].
 pub const LANDING_CSV_COLUMNS: &str =
-    ",on_feet,at_rest,rest_tilt_front_deg,rest_tilt_back_deg,peak_force_n,energy_after_touchdown_j";
+    ",on_feet,at_rest,rest_tilt_front_deg,rest_tilt_back_deg,peak_force_n,energy_after_touchdown_j,diverged";
 
 /// The header line of [`episodes_csv`].
 pub const EPISODES_CSV_HEADER: &str = "episode,drop_height_m,roll_deg,pitch_deg,spin_x_rad_s,spin_y_rad_s,spin_z_rad_s,torso_kg,legs_kg,\
@@ -272,13 +272,14 @@ pub fn episodes_csv_rows(first: usize, episodes: &[Episode]) -> String {
         if let Some(l) = e.landing() {
             out.pop();
             out += &format!(
-                ",{},{},{:.4},{:.4},{:.1},{:.5}\n",
+                ",{},{},{:.4},{:.4},{:.1},{:.5},{}\n",
                 l.on_feet,
                 l.at_rest,
                 l.rest_tilt_front_deg,
                 l.rest_tilt_back_deg,
                 l.peak_force_n,
-                l.energy_after_touchdown_j
+                l.energy_after_touchdown_j,
+                l.diverged_at_s.is_some()
             );
         }
     }
@@ -320,6 +321,9 @@ pub struct LandingFailures {
     pub on_its_side: usize,
     /// The flight never touched down (truncated in the air).
     pub no_touchdown: usize,
+    /// rapier blew up ([`LandingReport::diverged_at_s`]); more substeps or a
+    /// softer contact avoid it.
+    pub diverged: usize,
 }
 
 /// The rapier landings of many releases (`policies eval --episodes N --landing rapier`).
@@ -350,8 +354,15 @@ impl LandingStats {
             return None;
         }
         let n = landings.len() as f64;
+        // A blown-up landing's state means nothing: the distributions leave it out.
+        let sane: Vec<&LandingReport> = done
+            .iter()
+            .copied()
+            .filter(|l| l.diverged_at_s.is_none())
+            .collect();
+        let pool = if sane.is_empty() { &done } else { &sane };
         let d = |f: &dyn Fn(&LandingReport) -> f64| {
-            Distribution::of(&done.iter().map(|l| f(l)).collect::<Vec<_>>())
+            Distribution::of(&pool.iter().map(|l| f(l)).collect::<Vec<_>>())
         };
         let mut failures = LandingFailures {
             no_touchdown: landings.len() - done.len(),
@@ -359,6 +370,10 @@ impl LandingStats {
         };
         for l in done.iter().filter(|l| !l.on_feet) {
             let worse = l.rest_tilt_front_deg.max(l.rest_tilt_back_deg);
+            if l.diverged_at_s.is_some() {
+                failures.diverged += 1;
+                continue;
+            }
             match (l.at_rest, worse >= Self::ON_BACK_DEG) {
                 (false, _) => failures.still_moving += 1,
                 (true, true) => failures.on_its_back += 1,

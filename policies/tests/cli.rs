@@ -155,17 +155,23 @@ fn many_landings_are_counted_by_outcome_deterministically_and_in_the_csv() {
     let rate = l["on_feet_rate"].as_f64().unwrap();
     assert!((0.0..=1.0).contains(&rate), "{l}");
     let f = &l["failures"];
-    let failed: u64 = ["still_moving", "on_its_back", "on_its_side", "no_touchdown"]
-        .iter()
-        .map(|k| f[k].as_u64().unwrap())
-        .sum();
+    let failed: u64 = [
+        "still_moving",
+        "on_its_back",
+        "on_its_side",
+        "no_touchdown",
+        "diverged",
+    ]
+    .iter()
+    .map(|k| f[k].as_u64().unwrap())
+    .sum();
     assert_eq!(failed as f64 + (rate * 6.0).round(), 6.0, "{l}");
     assert!(l["peak_force_n"]["mean"].as_f64().unwrap() > 100.0, "{l}");
     // The landing's columns end every CSV row.
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
     let header = lines.next().unwrap();
-    assert!(header.ends_with(",on_feet,at_rest,rest_tilt_front_deg,rest_tilt_back_deg,peak_force_n,energy_after_touchdown_j"));
+    assert!(header.ends_with(",on_feet,at_rest,rest_tilt_front_deg,rest_tilt_back_deg,peak_force_n,energy_after_touchdown_j,diverged"));
     let width = header.split(',').count();
     assert_eq!(lines.filter(|r| r.split(',').count() == width).count(), 6);
     // Twice the servo torque is another landing.

@@ -203,6 +203,7 @@ fn landing_dict<'py>(py: Python<'py>, l: &LandingReport) -> PyResult<Bound<'py, 
     d.set_item("energy_after_touchdown_j", l.energy_after_touchdown_j)?;
     d.set_item("kinetic_energy_end_j", l.kinetic_energy_end_j)?;
     d.set_item("duration_s", l.duration_s)?;
+    d.set_item("diverged_at_s", l.diverged_at_s)?;
     Ok(d)
 }
 

@@ -55,6 +55,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let report = Landing::start(&flight, cfg).and_then(|mut l| l.finish());
             let wall = start.elapsed().as_secs_f64() * 1e3;
             match report {
+                Ok(r) if r.diverged_at_s.is_some() => println!(
+                    "| {name} | {substeps} | | rapier diverged at {:.4} s after touch-down |",
+                    r.diverged_at_s.unwrap_or_default()
+                ),
                 Ok(r) => println!(
                     "| {name} | {substeps} | {:.3} | {} | {:.0} | {} | {:.1} / {:.1} | {:.1} | {:.3} | {:.2e} | {wall:.0} |",
                     r.step_s * 1e3,

@@ -236,19 +236,20 @@ pub fn write_report(
             "\nThe learned policy on the first {} of the robust releases above:\n",
             ROBUST_LANDINGS.min(robust_episodes)
         );
-        let _ = writeln!(s, "| stall torque (N m) | on its feet | at rest | still moving / on its back / on its side | E landing mean (J) |");
+        let _ = writeln!(s, "| stall torque (N m) | on its feet | at rest | still moving / on its back / on its side / diverged | E landing mean (J) |");
         let _ = writeln!(s, "|---|---|---|---|---|");
         for (nm, st) in STALL_TORQUES_NM.iter().zip(&robust_landings) {
             if let Some(st) = st {
                 let f = st.failures;
                 let _ = writeln!(
                     s,
-                    "| {nm} | {:.1} % | {:.1} % | {} / {} / {} | {:.3} |",
+                    "| {nm} | {:.1} % | {:.1} % | {} / {} / {} / {} | {:.3} |",
                     100.0 * st.on_feet_rate,
                     100.0 * st.at_rest_rate,
                     f.still_moving,
                     f.on_its_back,
                     f.on_its_side,
+                    f.diverged,
                     st.energy_after_touchdown_j.mean
                 );
             }

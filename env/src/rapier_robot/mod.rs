@@ -110,8 +110,6 @@ pub enum LandingError {
     Config(String),
     #[error("the flight has not touched down: nothing to land")]
     NotTouchedDown,
-    #[error("rapier diverged at t = {time_s:.4} s after touch-down ({what}): try more substeps")]
-    Diverged { time_s: f64, what: String },
     #[error(transparent)]
     Flight(crate::flight::FlightError),
 }

@@ -99,15 +99,19 @@ pub fn print_found<S>(
 /// Many landings as a readable table.
 pub fn landing_stats_table(l: &LandingStats) -> String {
     let f = l.failures;
-    let out = format!(
-        "landings (rapier3d): on its feet {:.1} %, at rest {:.1} %\n  not on its feet: {} still moving, {} on its back, {} on its side, {} never touched down\n",
+    let mut out = format!(
+        "landings (rapier3d): on its feet {:.1} %, at rest {:.1} %\n  not on its feet: {} still moving, {} on its back, {} on its side, {} never touched down, {} diverged\n",
         100.0 * l.on_feet_rate,
         100.0 * l.at_rest_rate,
         f.still_moving,
         f.on_its_back,
         f.on_its_side,
-        f.no_touchdown
+        f.no_touchdown,
+        f.diverged
     );
+    if f.diverged > 0 {
+        out += "  rapier blew up on the diverged ones: --landing-substeps or a lower --landing-contact-hz avoids it\n";
+    }
     out + &distribution_rows(&[
         ("rest tilt F (deg)", l.rest_tilt_front_deg),
         ("rest tilt B (deg)", l.rest_tilt_back_deg),
