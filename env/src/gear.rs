@@ -259,7 +259,9 @@ mod tests {
         let l = leg_mass(&m);
         let total = 0.5 + g.crossbar_mass_kg + 2.0 * g.foot_mass_kg;
         assert!((l.mass_kg - total).abs() < 1e-15);
-        let first_moment = 0.5 * 0.05 + g.crossbar_mass_kg * 0.1 + 2.0 * g.foot_mass_kg * 0.15;
+        // The crossbar at the tips (0.1 m), the feet `travel_m` beyond them.
+        let feet = 0.1 + g.travel_m;
+        let first_moment = 0.5 * 0.05 + g.crossbar_mass_kg * 0.1 + 2.0 * g.foot_mass_kg * feet;
         assert!((l.com_from_pivot_m - first_moment / total).abs() < 1e-15);
         // About the swing axis through the pivot, by points and cylinders
         // summed directly: I_pivot = I_com + M z².
@@ -267,7 +269,7 @@ mod tests {
         let r: f64 = 0.015;
         let legs_pivot = 0.5 * (3.0 * r * r + h * h) / 12.0 + 0.5 * 0.05 * 0.05;
         let bar_pivot = g.crossbar_mass_kg * h * h;
-        let feet_pivot = 2.0 * (foot_inertia(&g) + g.foot_mass_kg * 0.15 * 0.15);
+        let feet_pivot = 2.0 * (foot_inertia(&g) + g.foot_mass_kg * feet * feet);
         let direct = legs_pivot + bar_pivot + feet_pivot;
         let ours = l.inertia[1] + total * l.com_from_pivot_m * l.com_from_pivot_m;
         assert!((direct - ours).abs() < 1e-15, "{direct} vs {ours}");
@@ -300,7 +302,7 @@ mod tests {
         let text = m.to_toml_string();
         assert!(text.contains("[gear]"), "{text}");
         assert_eq!(RobotModel::from_toml_str(&text).unwrap(), m);
-        let bad = text.replace("travel_m = 0.05", "travel_m = 0.05\nstroke = 1");
+        let bad = text.replace("[gear]", "[gear]\nstroke = 1");
         let err = RobotModel::from_toml_str(&bad).unwrap_err().to_string();
         assert!(err.contains("stroke"), "{err}");
     }

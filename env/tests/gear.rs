@@ -205,7 +205,7 @@ fn rolled_drop(roll_deg: f64, edit: impl Fn(&mut LandingConfig)) -> bool {
 
 #[test]
 fn the_gears_standing_holds_across_substeps_and_friction() {
-    // At 0–2° of roll; at friction 1.0 the edge is 2° (docs/landing.md).
+    // At 0–2° of roll; at friction 1.0 the edge is 2° (docs/landing-gear.md).
     for roll in [0.0, 1.0, 2.0] {
         for substeps in [16, 32, 64] {
             assert!(

@@ -5,7 +5,7 @@
 //! height, and rapier's own settings (substeps, friction).
 //!
 //! `cargo run --release -p studies --bin landing_gear -- [TABLE]`, TABLE one
-//! of `footprint`, `spring`, `torque`, `height`, `contact`, `stiff`, `waist`, `probe`
+//! of `footprint`, `spring`, `torque`, `height`, `tall`, `contact`, `stiff`, `waist`, `probe`
 //! (all of them without one). Each row reports the tolerance (every tilt up
 //! to it stands, in 1° steps), and at 3° of roll the peak ground force, the
 //! largest stroke and whether the robot bounced.
@@ -30,7 +30,7 @@ struct Case {
     height_m: f64,
 }
 
-/// A still drop landed for 1.0 s; the landing's error when it diverges.
+/// A still drop landed for 1.0 s.
 fn drop(
     case: &Case,
     axis: &str,
@@ -68,7 +68,13 @@ fn drop(
 fn tolerance(case: &Case, axis: &str) -> String {
     let landed: Vec<Option<bool>> = TILTS_DEG
         .par_iter()
-        .map(|&t| drop(case, axis, t).1.ok().map(|r| r.on_feet))
+        .map(|&t| {
+            drop(case, axis, t)
+                .1
+                .ok()
+                .filter(|r| r.diverged_at_s.is_none())
+                .map(|r| r.on_feet)
+        })
         .collect();
     let stands: Vec<bool> = landed.iter().map(|s| *s == Some(true)).collect();
     let n = stands.iter().filter(|&&s| s).count();
@@ -88,13 +94,13 @@ fn tolerance(case: &Case, axis: &str) -> String {
 
 fn row(name: &str, case: &Case) -> String {
     let at_3 = match drop(case, "roll", 3.0).1 {
-        Ok(r) => format!(
+        Ok(r) if r.diverged_at_s.is_none() => format!(
             "{:.2} | {:.1} | {}",
             r.peak_force_n / 1000.0,
             r.peak_stroke_m * 100.0,
             if r.bounced { "yes" } else { "no" }
         ),
-        Err(_) => "diverged | | ".into(),
+        _ => "diverged | | ".into(),
     };
     format!(
         "| {name} | {} | {} | {at_3} |",
@@ -203,6 +209,41 @@ fn main() {
                 ..base(RobotModel::with_gear(), 2.0)
             };
             println!("{}", row(&format!("{h} m"), &case));
+        }
+    }
+    if want("tall") {
+        println!("\nTravel, from 2 m and 3 m, on both grounds (3000 N/m, 300 N s/m, 2 N m):\n");
+        header();
+        for hz in [30.0, 300.0] {
+            for h in [2.0, 3.0] {
+                for travel_cm in [5.0, 6.0, 7.0, 8.0, 10.0] {
+                    let mut case = Case {
+                        height_m: h,
+                        ..base(geared(|g| g.travel_m = travel_cm / 100.0), 2.0)
+                    };
+                    case.landing.contact_hz = hz;
+                    let name = format!("{hz} Hz, {h} m: {travel_cm} cm");
+                    println!("{}", row(&name, &case));
+                }
+            }
+        }
+        println!("\nThe 3 m drop on 5 cm of travel: spring and damping (2 N m):\n");
+        header();
+        for hz in [30.0, 300.0] {
+            for (k, c) in [(3000.0, 200.0), (6000.0, 300.0), (1500.0, 300.0)] {
+                let mut case = Case {
+                    height_m: 3.0,
+                    ..base(
+                        geared(|g| {
+                            g.spring_n_per_m = k;
+                            g.damping_ns_per_m = c;
+                        }),
+                        2.0,
+                    )
+                };
+                case.landing.contact_hz = hz;
+                println!("{}", row(&format!("{hz} Hz: {k} N/m, {c} N s/m"), &case));
+            }
         }
     }
     if want("contact") {
