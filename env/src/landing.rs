@@ -394,9 +394,6 @@ impl Landing {
     /// the landing is over: its duration run out, or rapier blown up
     /// ([`LandingReport::diverged_at_s`]).
     pub fn advance(&mut self, duration: f64) -> Result<bool, LandingError> {
-        if self.diverged_at_s.is_some() {
-            return Ok(true);
-        }
         let dt = self.robot.step_s();
         // Against a clock of requested time, so that rounding to whole steps
         // does not add up over many calls.

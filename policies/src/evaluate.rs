@@ -369,11 +369,11 @@ impl LandingStats {
             ..LandingFailures::default()
         };
         for l in done.iter().filter(|l| !l.on_feet) {
-            let worse = l.rest_tilt_front_deg.max(l.rest_tilt_back_deg);
             if l.diverged_at_s.is_some() {
                 failures.diverged += 1;
                 continue;
             }
+            let worse = l.rest_tilt_front_deg.max(l.rest_tilt_back_deg);
             match (l.at_rest, worse >= Self::ON_BACK_DEG) {
                 (false, _) => failures.still_moving += 1,
                 (true, true) => failures.on_its_back += 1,

@@ -17,6 +17,7 @@ times 0.1 m under it), both halves within 30 degrees of upright, resting on
 a leg (its legs, crossbar or feet) and on no torso half.
 """
 
+import importlib.util
 import json
 import re
 import sys
@@ -29,7 +30,19 @@ import numpy as np
 
 import catrobot
 
-JOINTS = ["q2", "q3", "q5", "q7", "q9"]
+
+def _mujoco_landing_run():
+    """studies/mujoco_landing/run.py, whose hand-over of a touch-down state
+    this study shares (both files are named run.py, so it is loaded by path)."""
+    path = Path(__file__).resolve().parents[1] / "mujoco_landing" / "run.py"
+    spec = importlib.util.spec_from_file_location("mujoco_landing_run", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+hand_over = _mujoco_landing_run().hand_over
+
 TILTS = list(range(16))
 TORQUES = [1.0, 2.0]
 LANDING_S = 1.0
@@ -155,21 +168,7 @@ def handed_over(args):
     """One robust touch-down handed to MuJoCo with its exact state; on its feet?"""
     release, stall, timestep, contact_s = args
     model = model_with(stall, timestep, contact_s, mjcf=release["mjcf"][f"{stall:g}"])
-    data = mujoco.MjData(model)
-    rot = np.array(release["rotation"])
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, rot.flatten())
-    data.qpos[0:3] = release["origin_m"]
-    data.qpos[3:7] = quat
-    data.qvel[0:3] = release["origin_velocity_m_s"]
-    data.qvel[3:6] = rot.T @ np.array(release["angular_velocity_rad_s"])  # body axes
-    for k, name in enumerate(JOINTS):
-        joint = model.joint(name)
-        data.qpos[joint.qposadr[0]] = release["joints_rad"][k]
-        data.qvel[joint.dofadr[0]] = release["joint_rates_rad_s"][k]
-        data.ctrl[model.actuator(f"servo{name[1]}").id] = release["joints_rad"][k]
-    mujoco.mj_forward(model, data)
-    return land(model, data, LANDING_S)[0] == "on feet"
+    return land(model, hand_over(model, release), LANDING_S)[0] == "on feet"
 
 
 def label(contact_s):

@@ -122,11 +122,9 @@ def rapier_verdicts():
     return out
 
 
-def robust(stall_torque_nm, timestep, contact_s, release):
-    """One of the robust policy's touch-downs (touchdown_states.json), handed
-    to MuJoCo with its exact state and landed for 1.0 s, the servos holding
-    the touch-down angles. Returns whether it ends on its feet."""
-    model = model_with(stall_torque_nm, timestep, contact_s, release["mjcf"][f"{stall_torque_nm:g}"])
+def hand_over(model, release):
+    """MuJoCo data of `model` in a touch-down's exact state (an entry of a
+    touchdown_states.json), the servos set to hold its angles."""
     data = mujoco.MjData(model)
     rot = np.array(release["rotation"])
     quat = np.zeros(4)
@@ -141,7 +139,15 @@ def robust(stall_torque_nm, timestep, contact_s, release):
         data.qvel[joint.dofadr[0]] = release["joint_rates_rad_s"][k]
         data.ctrl[model.actuator(f"servo{name[1]}").id] = release["joints_rad"][k]
     mujoco.mj_forward(model, data)
-    return land(model, data, LANDING_S)[0] == "**on feet**"
+    return data
+
+
+def robust(stall_torque_nm, timestep, contact_s, release):
+    """One of the robust policy's touch-downs (touchdown_states.json), handed
+    to MuJoCo with its exact state and landed for 1.0 s, the servos holding
+    the touch-down angles. Returns whether it ends on its feet."""
+    model = model_with(stall_torque_nm, timestep, contact_s, release["mjcf"][f"{stall_torque_nm:g}"])
+    return land(model, hand_over(model, release), LANDING_S)[0] == "**on feet**"
 
 
 def robust_table():
