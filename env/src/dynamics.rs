@@ -161,158 +161,234 @@ fn rot_y(a: f64) -> Matrix3<f64> {
     Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
 }
 
-/// A vector fixed in a body with angular velocity ν (relative to S): its
-/// velocity and acceleration relative to S.
-#[inline]
-fn fixed_vector_motion(
-    p: &Vector3<f64>,
-    nu: &Vector3<f64>,
-    nu_dot: &Vector3<f64>,
-) -> (Vector3<f64>, Vector3<f64>) {
-    let v = nu.cross(p);
-    (v, nu_dot.cross(p) + nu.cross(&v))
-}
-
-/// One half of the robot (torso + legs) relative to S.
-struct HalfKinematics {
-    torso: BodyKinematics,
-    legs: BodyKinematics,
-    pivot: Vector3<f64>,
-}
-
-/// Kinematics of one half. `yoke` is the yoke's rotation in S, `nu_yoke` and
-/// `nu_dot_yoke` its angular velocity and its derivative; `twist_sign` is +1 for
-/// the front (q5 about +x_F) and −1 for the back (q9 about −x_B).
-#[allow(clippy::too_many_arguments)]
-fn half(
-    mp: &MassProperties,
-    yoke: Matrix3<f64>,
-    nu_yoke: Vector3<f64>,
-    nu_dot_yoke: Vector3<f64>,
+/// One half of the robot: its torso, its legs and their pivot.
+#[derive(Clone, Copy)]
+struct Half {
+    /// +1 for the front (q5 about +x_F), −1 for the back (q9 about −x_B).
     twist_sign: f64,
-    twist: (f64, f64, f64),
-    swing: (f64, f64, f64),
-    torso_index: usize,
-    leg_index: usize,
-) -> HalfKinematics {
-    let (q_t, qd_t, qdd_t) = twist;
-    let (q_s, qd_s, qdd_s) = swing;
-    let rot_t = yoke * rot_x(twist_sign * q_t);
-    let x_t = rot_t.column(0).into_owned();
-    let y_t = rot_t.column(1).into_owned();
-    let z_t = rot_t.column(2).into_owned();
-    // Torso: twist about its own axis ±x.
-    let axis_t = twist_sign * x_t;
-    let nu_t = nu_yoke + qd_t * axis_t;
-    let nu_dot_t = nu_dot_yoke + qdd_t * axis_t + qd_t * nu_yoke.cross(&axis_t);
-    let com_t = 0.5 * mp.torso_length * x_t;
-    let (vel_t, acc_t) = fixed_vector_motion(&com_t, &nu_t, &nu_dot_t);
-    // Legs: swing −q about the torso's y through the pivot, so d = −z_L.
-    let rot_l = rot_t * rot_y(-q_s);
-    let axis_l = -y_t;
-    let nu_l = nu_t + qd_s * axis_l;
-    let nu_dot_l = nu_dot_t + qdd_s * axis_l + qd_s * nu_t.cross(&axis_l);
-    let pivot = (mp.torso_length - mp.leg_radius) * x_t - (mp.torso_radius + mp.leg_radius) * z_t;
-    let (vel_p, acc_p) = fixed_vector_motion(&pivot, &nu_t, &nu_dot_t);
-    let lever = -mp.leg_com_m * rot_l.column(2).into_owned();
-    let (vel_lv, acc_lv) = fixed_vector_motion(&lever, &nu_l, &nu_dot_l);
-    let inertia = |rot: &Matrix3<f64>, i: usize| {
-        rot * Matrix3::from_diagonal(&mp.inertia_body[i]) * rot.transpose()
-    };
-    HalfKinematics {
-        torso: BodyKinematics {
-            rot: rot_t,
-            com: com_t,
-            com_vel: vel_t,
-            com_acc: acc_t,
-            nu: nu_t,
-            nu_dot: nu_dot_t,
-            inertia: inertia(&rot_t, torso_index),
-        },
-        legs: BodyKinematics {
-            rot: rot_l,
-            com: pivot + lever,
-            com_vel: vel_p + vel_lv,
-            com_acc: acc_p + acc_lv,
-            nu: nu_l,
-            nu_dot: nu_dot_l,
-            inertia: inertia(&rot_l, leg_index),
-        },
-        pivot,
+    torso: usize,
+    legs: usize,
+    /// The twist and swing joints' indices in [`ShapeMotion`].
+    twist_joint: usize,
+    swing_joint: usize,
+}
+
+const HALVES: [Half; 2] = [
+    Half {
+        twist_sign: 1.0,
+        torso: FRONT,
+        legs: FORE_LEGS,
+        twist_joint: 2,
+        swing_joint: 0,
+    },
+    Half {
+        twist_sign: -1.0,
+        torso: BACK,
+        legs: HIND_LEGS,
+        twist_joint: 4,
+        swing_joint: 1,
+    },
+];
+
+/// The back yoke's rotation from the front one's: a half turn about z.
+fn back_yoke(yoke_f: Matrix3<f64>) -> Matrix3<f64> {
+    Matrix3::new(-1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0) * yoke_f
+}
+
+impl Half {
+    /// The torso's twist axis (±x of the torso) and the legs' swing axis
+    /// (−y of the torso), S coordinates.
+    fn axes(&self, f: &ShapeFrame) -> (Vector3<f64>, Vector3<f64>) {
+        let rot_t = &f.bodies[self.torso].rot;
+        (
+            self.twist_sign * rot_t.column(0).into_owned(),
+            -rot_t.column(1).into_owned(),
+        )
+    }
+
+    /// The legs' centre of mass from their pivot (d = −z_L), m.
+    fn lever(&self, mp: &MassProperties, f: &ShapeFrame) -> Vector3<f64> {
+        -mp.leg_com_m * f.bodies[self.legs].rot.column(2).into_owned()
+    }
+
+    /// The yoke's angular velocity relative to S (symmetric bend: ±q̇7/2 about y).
+    fn yoke_rate(&self, y: f64) -> Vector3<f64> {
+        let nu_f = 0.5 * y * Vector3::y();
+        if self.twist_sign > 0.0 {
+            nu_f
+        } else {
+            -nu_f
+        }
+    }
+
+    /// Poses and inertias of this half at joint angles `q`.
+    fn place(&self, mp: &MassProperties, f: &mut ShapeFrame, yoke: Matrix3<f64>, q: &[f64; 5]) {
+        let rot_t = yoke * rot_x(self.twist_sign * q[self.twist_joint]);
+        let x_t = rot_t.column(0).into_owned();
+        let z_t = rot_t.column(2).into_owned();
+        // Legs: swing −q about the torso's y through the pivot, so d = −z_L.
+        let rot_l = rot_t * rot_y(-q[self.swing_joint]);
+        let pivot =
+            (mp.torso_length - mp.leg_radius) * x_t - (mp.torso_radius + mp.leg_radius) * z_t;
+        let inertia = |rot: &Matrix3<f64>, i: usize| {
+            rot * Matrix3::from_diagonal(&mp.inertia_body[i]) * rot.transpose()
+        };
+        let torso = &mut f.bodies[self.torso];
+        torso.rot = rot_t;
+        torso.com = 0.5 * mp.torso_length * x_t;
+        torso.inertia = inertia(&rot_t, self.torso);
+        let legs = &mut f.bodies[self.legs];
+        legs.rot = rot_l;
+        legs.com = pivot + -mp.leg_com_m * rot_l.column(2).into_owned();
+        legs.inertia = inertia(&rot_l, self.legs);
+        f.pivots[self.torso] = pivot;
+    }
+
+    /// Velocities of this half relative to S at joint rates `qd`.
+    fn move_at(&self, mp: &MassProperties, f: &mut ShapeFrame, qd: &[f64; 5]) {
+        let (axis_t, axis_l) = self.axes(f);
+        let lever = self.lever(mp, f);
+        let pivot = f.pivots[self.torso];
+        let nu_t = self.yoke_rate(qd[3]) + qd[self.twist_joint] * axis_t;
+        let nu_l = nu_t + qd[self.swing_joint] * axis_l;
+        let torso = &mut f.bodies[self.torso];
+        torso.nu = nu_t;
+        torso.com_vel = nu_t.cross(&torso.com);
+        let legs = &mut f.bodies[self.legs];
+        legs.nu = nu_l;
+        legs.com_vel = nu_t.cross(&pivot) + nu_l.cross(&lever);
+    }
+
+    /// Accelerations of this half relative to S at joint rates `qd` and
+    /// accelerations `qdd`.
+    fn accelerate(&self, mp: &MassProperties, f: &mut ShapeFrame, qd: &[f64; 5], qdd: &[f64; 5]) {
+        let (axis_t, axis_l) = self.axes(f);
+        let lever = self.lever(mp, f);
+        let pivot = f.pivots[self.torso];
+        let nu_yoke = self.yoke_rate(qd[3]);
+        let (qd_t, qdd_t) = (qd[self.twist_joint], qdd[self.twist_joint]);
+        let (qd_s, qdd_s) = (qd[self.swing_joint], qdd[self.swing_joint]);
+        let (nu_t, nu_l) = (f.bodies[self.torso].nu, f.bodies[self.legs].nu);
+        let nu_dot_t = self.yoke_rate(qdd[3]) + qdd_t * axis_t + qd_t * nu_yoke.cross(&axis_t);
+        let nu_dot_l = nu_dot_t + qdd_s * axis_l + qd_s * nu_t.cross(&axis_l);
+        let torso = &mut f.bodies[self.torso];
+        torso.nu_dot = nu_dot_t;
+        torso.com_acc = nu_dot_t.cross(&torso.com) + nu_t.cross(&torso.com_vel);
+        let acc_p = nu_dot_t.cross(&pivot) + nu_t.cross(&nu_t.cross(&pivot));
+        let acc_lv = nu_dot_l.cross(&lever) + nu_l.cross(&nu_l.cross(&lever));
+        let legs = &mut f.bodies[self.legs];
+        legs.nu_dot = nu_dot_l;
+        legs.com_acc = acc_p + acc_lv;
     }
 }
 
 impl ShapeFrame {
     /// Kinematics and momentum terms of the robot at shape motion `m`.
     pub fn new(mp: &MassProperties, m: &ShapeMotion) -> Self {
-        let [q2, q3, q5, q7, q9] = m.q;
-        let [qd2, qd3, qd5, qd7, qd9] = m.qd;
-        let [qdd2, qdd3, qdd5, qdd7, qdd9] = m.qdd;
-        let y_s = Vector3::y();
-        // Symmetric bend: each yoke turns by q7/2.
-        let yoke_f = rot_y(0.5 * q7);
-        let yoke_b = Matrix3::new(-1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0) * yoke_f;
-        let nu_f = 0.5 * qd7 * y_s;
-        let nu_dot_f = 0.5 * qdd7 * y_s;
-        let front = half(
-            mp,
-            yoke_f,
-            nu_f,
-            nu_dot_f,
-            1.0,
-            (q5, qd5, qdd5),
-            (q2, qd2, qdd2),
-            FRONT,
-            FORE_LEGS,
-        );
-        let back = half(
-            mp,
-            yoke_b,
-            -nu_f,
-            -nu_dot_f,
-            -1.0,
-            (q9, qd9, qdd9),
-            (q3, qd3, qdd3),
-            BACK,
-            HIND_LEGS,
-        );
-        let bodies = [front.torso, back.torso, front.legs, back.legs];
-        let total = mp.total_mass;
-        let mut com = Vector3::zeros();
-        let mut com_vel = Vector3::zeros();
-        let mut com_acc = Vector3::zeros();
-        for (b, &mass) in bodies.iter().zip(&mp.mass) {
-            com += mass * b.com;
-            com_vel += mass * b.com_vel;
-            com_acc += mass * b.com_acc;
+        let still = BodyKinematics {
+            rot: Matrix3::identity(),
+            com: Vector3::zeros(),
+            com_vel: Vector3::zeros(),
+            com_acc: Vector3::zeros(),
+            nu: Vector3::zeros(),
+            nu_dot: Vector3::zeros(),
+            inertia: Matrix3::zeros(),
+        };
+        let mut f = ShapeFrame {
+            motion: *m,
+            bodies: [still; 4],
+            pivots: [Vector3::zeros(); 2],
+            com: Vector3::zeros(),
+            com_vel: Vector3::zeros(),
+            com_acc: Vector3::zeros(),
+            inertia_locked: Matrix3::zeros(),
+            inertia_locked_inv: Matrix3::zeros(),
+            shape_momentum: Vector3::zeros(),
+        };
+        f.set(mp, m);
+        f
+    }
+
+    /// Sets this frame to shape motion `m`, in place: [`ShapeFrame::new`]`(mp, m)`.
+    pub fn set(&mut self, mp: &MassProperties, m: &ShapeMotion) {
+        self.place(mp, &m.q);
+        self.set_rates(mp, m);
+    }
+
+    /// Moves this frame to shape motion `m`: at the same angles only the
+    /// rates and accelerations are computed again, at the same rates only the
+    /// accelerations. Bit for bit [`ShapeFrame::new`]`(mp, m)`.
+    pub fn move_to(&mut self, mp: &MassProperties, m: &ShapeMotion) {
+        let same =
+            |a: &[f64; 5], b: &[f64; 5]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+        if !same(&m.q, &self.motion.q) {
+            self.set(mp, m);
+        } else if same(&m.qd, &self.motion.qd) {
+            self.motion.qdd = m.qdd;
+            self.set_accelerations(mp);
+        } else {
+            self.set_rates(mp, m);
         }
-        com /= total;
-        com_vel /= total;
-        com_acc /= total;
+    }
+
+    /// The mass-weighted mean of a vector of each body's: its centre of mass,
+    /// or that point's velocity or acceleration.
+    fn mass_mean(
+        &self,
+        mp: &MassProperties,
+        of: impl Fn(&BodyKinematics) -> Vector3<f64>,
+    ) -> Vector3<f64> {
+        let mut sum = Vector3::zeros();
+        for (b, &mass) in self.bodies.iter().zip(&mp.mass) {
+            sum += mass * of(b);
+        }
+        sum / mp.total_mass
+    }
+
+    /// The poses, the centre of mass and the locked inertia at angles `q`.
+    fn place(&mut self, mp: &MassProperties, q: &[f64; 5]) {
+        // Symmetric bend: each yoke turns by q7/2.
+        let yoke_f = rot_y(0.5 * q[3]);
+        HALVES[0].place(mp, self, yoke_f, q);
+        HALVES[1].place(mp, self, back_yoke(yoke_f), q);
+        self.com = self.mass_mean(mp, |b| b.com);
         let mut inertia_locked = Matrix3::zeros();
-        let mut shape_momentum = Vector3::zeros();
-        for (b, &mass) in bodies.iter().zip(&mp.mass) {
-            let rho = b.com - com;
-            let rho_dot = b.com_vel - com_vel;
+        for (b, &mass) in self.bodies.iter().zip(&mp.mass) {
+            let rho = b.com - self.com;
             inertia_locked += b.inertia
                 + mass
                     * (Matrix3::from_diagonal_element(rho.norm_squared()) - rho * rho.transpose());
-            shape_momentum += mass * rho.cross(&rho_dot) + b.inertia * b.nu;
         }
-        let inertia_locked_inv = inertia_locked
+        self.inertia_locked = inertia_locked;
+        self.inertia_locked_inv = inertia_locked
             .try_inverse()
             .expect("the locked inertia of a robot with positive masses is invertible");
-        ShapeFrame {
-            motion: *m,
-            bodies,
-            pivots: [front.pivot, back.pivot],
-            com,
-            com_vel,
-            com_acc,
-            inertia_locked,
-            inertia_locked_inv,
-            shape_momentum,
+    }
+
+    /// The rates and accelerations of motion `m`, at this frame's angles.
+    fn set_rates(&mut self, mp: &MassProperties, m: &ShapeMotion) {
+        self.motion = *m;
+        for half in &HALVES {
+            half.move_at(mp, self, &m.qd);
         }
+        self.com_vel = self.mass_mean(mp, |b| b.com_vel);
+        let mut shape_momentum = Vector3::zeros();
+        for (b, &mass) in self.bodies.iter().zip(&mp.mass) {
+            let rho = b.com - self.com;
+            let rho_dot = b.com_vel - self.com_vel;
+            shape_momentum += mass * rho.cross(&rho_dot) + b.inertia * b.nu;
+        }
+        self.shape_momentum = shape_momentum;
+        self.set_accelerations(mp);
+    }
+
+    /// The accelerations of `self.motion`, at this frame's angles and rates.
+    fn set_accelerations(&mut self, mp: &MassProperties) {
+        let m = self.motion;
+        for half in &HALVES {
+            half.accelerate(mp, self, &m.qd, &m.qdd);
+        }
+        self.com_acc = self.mass_mean(mp, |b| b.com_acc);
     }
 
     /// Angular velocity of S (S coordinates) for total angular momentum `l_s`
@@ -367,26 +443,25 @@ impl ShapeFrame {
         let mut acc0 = [Vector3::zeros(); 4];
         let mut ang_acc0 = [Vector3::zeros(); 4];
         let mut rho = [Vector3::zeros(); 4];
-        let mut big_omega = [Vector3::zeros(); 4];
+        // The gyroscopic moment Ω × (I Ω) of each body.
+        let mut gyro = [Vector3::zeros(); 4];
         let mut dl0 = Vector3::zeros();
         for (i, b) in self.bodies.iter().enumerate() {
             rho[i] = b.com - self.com;
             let rho_dot = b.com_vel - self.com_vel;
             let vel = rho_dot + omega.cross(&rho[i]);
             acc0[i] = b.com_acc - self.com_acc + omega.cross(&rho_dot) + omega.cross(&vel);
-            big_omega[i] = omega + b.nu;
+            let big_omega = omega + b.nu;
             ang_acc0[i] = b.nu_dot + omega.cross(&b.nu);
-            dl0 += mp.mass[i] * rho[i].cross(&acc0[i])
-                + b.inertia * ang_acc0[i]
-                + big_omega[i].cross(&(b.inertia * big_omega[i]));
+            gyro[i] = big_omega.cross(&(b.inertia * big_omega));
+            dl0 += mp.mass[i] * rho[i].cross(&acc0[i]) + b.inertia * ang_acc0[i] + gyro[i];
         }
         let omega_dot = -(self.inertia_locked_inv * dl0);
         let mut force = [Vector3::zeros(); 4];
         let mut moment = [Vector3::zeros(); 4];
         for (i, b) in self.bodies.iter().enumerate() {
             force[i] = mp.mass[i] * (acc0[i] + omega_dot.cross(&rho[i]));
-            moment[i] = b.inertia * (ang_acc0[i] + omega_dot)
-                + big_omega[i].cross(&(b.inertia * big_omega[i]));
+            moment[i] = b.inertia * (ang_acc0[i] + omega_dot) + gyro[i];
         }
         // Moments about O needed by each half (torso + legs).
         let about_o = |i: usize| self.bodies[i].com.cross(&force[i]) + moment[i];
@@ -460,6 +535,63 @@ mod tests {
                 ..Default::default()
             },
         )
+    }
+
+    /// Every field of a frame, as bits.
+    fn bits(f: &ShapeFrame) -> Vec<u64> {
+        let mut v: Vec<f64> = [f.motion.q, f.motion.qd, f.motion.qdd].concat();
+        for b in &f.bodies {
+            v.extend(b.rot.iter().chain(b.inertia.iter()));
+            for x in [b.com, b.com_vel, b.com_acc, b.nu, b.nu_dot] {
+                v.extend(x.iter());
+            }
+        }
+        for x in [
+            f.pivots[0],
+            f.pivots[1],
+            f.com,
+            f.com_vel,
+            f.com_acc,
+            f.shape_momentum,
+        ] {
+            v.extend(x.iter());
+        }
+        v.extend(f.inertia_locked.iter().chain(f.inertia_locked_inv.iter()));
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn a_frame_moved_to_a_motion_is_the_new_frame_bit_for_bit() {
+        let mp = MassProperties::new(&RobotModel::paper());
+        let from = ShapeMotion {
+            q: [0.3, -0.4, 0.5, 1.0, -0.6],
+            qd: [2.0, -1.0, 3.0, 0.5, -4.0],
+            qdd: [10.0, 20.0, -30.0, 5.0, 0.0],
+        };
+        let new_accels = ShapeMotion {
+            qdd: [-10.0, 0.0, 30.0, -5.0, 40.0],
+            ..from
+        };
+        let new_rates = ShapeMotion {
+            qd: [2.0, -1.0, 3.5, 0.5, -4.0],
+            ..new_accels
+        };
+        let new_angles = ShapeMotion {
+            q: [0.3, -0.4, 0.5, 1.1, -0.6],
+            ..new_rates
+        };
+        for to in [new_accels, new_rates, new_angles, from] {
+            let mut f = ShapeFrame::new(&mp, &from);
+            f.move_to(&mp, &to);
+            assert_eq!(bits(&f), bits(&ShapeFrame::new(&mp, &to)), "{to:?}");
+        }
+        // A changed acceleration moves the accelerations, and only them.
+        let (a, b) = (
+            ShapeFrame::new(&mp, &from),
+            ShapeFrame::new(&mp, &new_accels),
+        );
+        assert_ne!(a.com_acc, b.com_acc);
+        assert_eq!(a.shape_momentum, b.shape_momentum);
     }
 
     #[test]

@@ -220,6 +220,8 @@ pub struct Flight {
     command: [f64; 5],
     /// Current shape frame (at `time`, with the current phase's accelerations).
     shape: ShapeFrame,
+    /// A step's middle and end frames, set in place each step.
+    scratch: [ShapeFrame; 2],
     angular_momentum: Vector3<f64>,
     l_is_zero: bool,
     com0: Vector3<f64>,
@@ -303,6 +305,7 @@ impl Flight {
             }),
             command: [0.0; 5],
             shape,
+            scratch: [shape; 2],
             angular_momentum,
             l_is_zero: angular_momentum == Vector3::zeros(),
             com0: Vector3::new(0.0, 0.0, release.com_height_m),
@@ -405,8 +408,10 @@ impl Flight {
             let seg = phases.iter().map(|p| p.duration).fold(remaining, f64::min);
             let accel: [f64; 5] = std::array::from_fn(|j| phases[j].accel);
             let start = self.joints;
-            // The phase's accelerations hold from here on.
-            self.shape = self.shape_at(&start, &accel, 0.0);
+            // The phase's accelerations hold from here on; the angles, and
+            // often the rates, are the last step's end.
+            self.shape
+                .move_to(&self.mp, &Self::motion_at(&start, &accel, 0.0));
             if seg > 0.0 {
                 self.integrate_segment(&start, &accel, seg);
             }
@@ -430,6 +435,11 @@ impl Flight {
 
     /// The shape frame `tau` s into a phase that started at `start` with `accel`.
     fn shape_at(&self, start: &[JointState; 5], accel: &[f64; 5], tau: f64) -> ShapeFrame {
+        ShapeFrame::new(&self.mp, &Self::motion_at(start, accel, tau))
+    }
+
+    /// The shape motion `tau` s into a phase that started at `start` with `accel`.
+    fn motion_at(start: &[JointState; 5], accel: &[f64; 5], tau: f64) -> ShapeMotion {
         let mut m = ShapeMotion::default();
         for j in 0..5 {
             let s = start[j].after(accel[j], tau);
@@ -437,7 +447,7 @@ impl Flight {
             m.qd[j] = s.rate;
             m.qdd[j] = accel[j];
         }
-        ShapeFrame::new(&self.mp, &m)
+        m
     }
 
     /// Integrate one phase segment of length `seg` in equal RK4 steps.
@@ -454,12 +464,14 @@ impl Flight {
         let mut p_start = None;
         for k in 0..n {
             let tau0 = k as f64 * h;
-            let mid = self.shape_at(start, accel, tau0 + 0.5 * h);
-            let end = self.shape_at(start, accel, tau0 + h);
-            let step = self.rk4(&self.attitude, &self.shape, &mid, &end, h, p_start);
+            let [mid, end] = &mut self.scratch;
+            mid.set(&self.mp, &Self::motion_at(start, accel, tau0 + 0.5 * h));
+            end.set(&self.mp, &Self::motion_at(start, accel, tau0 + h));
+            let [mid, end] = &self.scratch;
+            let step = self.rk4(&self.attitude, &self.shape, mid, end, h, p_start);
             if self.cfg.ground {
                 let t1 = t_seg + tau0 + h;
-                let (z, _) = self.lowest_point(&step.attitude, &end, t1);
+                let (z, _) = self.lowest_point(&step.attitude, end, t1);
                 if z <= 0.0 {
                     let shape0 = self.shape;
                     self.locate_touchdown(start, accel, &shape0, t_seg, tau0, h);
@@ -467,18 +479,19 @@ impl Flight {
                 }
             }
             p_start = self.l_is_zero.then_some(step.power_end);
-            self.commit(step, end, t_seg + tau0 + h);
+            self.shape = self.scratch[1];
+            self.commit(step, t_seg + tau0 + h);
             self.elapsed_in_segment = tau0 + h;
         }
     }
 
-    fn commit(&mut self, step: StepResult, shape: ShapeFrame, time: f64) {
+    /// Takes a step that ends at `time` in the frame `self.shape`.
+    fn commit(&mut self, step: StepResult, time: f64) {
         self.attitude = step.attitude;
         for j in 0..5 {
             self.energy.per_joint_j[j] += step.work_abs[j];
             self.energy.signed_per_joint_j[j] += step.work_signed[j];
         }
-        self.shape = shape;
         self.time = time;
         let rot = UnitQuaternion::new_unchecked(self.attitude)
             .to_rotation_matrix()

@@ -81,7 +81,8 @@ impl Flight {
         // `b` is on or just below the ground, within 1e-10 s of the touch-down.
         let (_, body, step, end) = eval(self, b);
         let time = t_seg + tau0 + b;
-        self.commit(step, end, time);
+        self.shape = end;
+        self.commit(step, time);
         self.elapsed_in_segment = tau0 + b;
         self.touchdown = Some(TouchDown { time_s: time, body });
     }
