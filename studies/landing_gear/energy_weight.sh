@@ -6,6 +6,7 @@
 # servos holding. One table row a run, printed as it finishes.
 # Run from the repository's root:
 #   bash studies/landing_gear/energy_weight.sh W X [SEED ...]
+# MODEL=none trains the rigid legs of docs/model.md instead of the gear.
 set -euo pipefail
 w=$1
 x=$2
@@ -14,11 +15,13 @@ seeds=("$@")
 [ ${#seeds[@]} -gt 0 ] || seeds=(1 2 3 4 5 6 7 8 9 10)
 cargo build --release -p train -p policies >&2
 out=$(mktemp -d)
+model=(--model "${MODEL:-models/gear.toml}")
+[ "${MODEL:-}" != none ] || model=()
 echo "| still weight | energy weight end | seed | training wall s | tilts F / B ° | E flight J | on feet at 1 / 2 N m, 30 Hz | at 1 / 2 N m, 300 Hz |"
 echo "|---|---|---|---|---|---|---|---|"
 for seed in "${seeds[@]}"; do
   run="$out/seed$seed"
-  ./target/release/train --envs 2 --model models/gear.toml --seed "$seed" \
+  ./target/release/train --envs 2 "${model[@]}" --seed "$seed" \
     --still-weight "$w" --energy-weight-end "$x" --out "$run" > "$run.log" 2>&1
   wall=$(grep -o 'in [0-9.]* s of wall time' "$run/report.md" | grep -o '[0-9.]*')
   for t in 1 2; do
