@@ -211,9 +211,11 @@ impl Half {
         -mp.leg_com_m * f.bodies[self.legs].rot.column(2).into_owned()
     }
 
-    /// The yoke's angular velocity relative to S (symmetric bend: ±q̇7/2 about y).
-    fn yoke_rate(&self, y: f64) -> Vector3<f64> {
-        let nu_f = 0.5 * y * Vector3::y();
+    /// The yoke's angular velocity relative to S, rad/s, at the bend rate
+    /// `bend` = q̇7 (symmetric bend: ±q̇7/2 about y); of a bend acceleration
+    /// q̈7, its derivative, rad/s².
+    fn yoke_rate(&self, bend: f64) -> Vector3<f64> {
+        let nu_f = 0.5 * bend * Vector3::y();
         if self.twist_sign > 0.0 {
             nu_f
         } else {
