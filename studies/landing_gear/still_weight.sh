@@ -1,33 +1,11 @@
 #!/usr/bin/env bash
 # What the landing on the gear needs of the default run's still term: the
-# default run on the geared robot at --still-weight W (10 is the default),
-# seeds 1-3, each exact drop landed for 1.0 s at 1 and 2 N m on rapier's 30
-# and 300 Hz contacts, servos holding.
+# default run on the geared robot at --still-weight W (10 is the default) and
+# the default energy weight, seeds 1-3, each exact drop landed for 1.0 s at 1
+# and 2 N m on rapier's 30 and 300 Hz contacts, servos holding
+# (energy_weight.sh runs and lands each).
 # Run from the repository's root: bash studies/landing_gear/still_weight.sh
 set -euo pipefail
-cargo build --release -p train -p policies
-out=$(mktemp -d)
-echo "| still weight | seed | training wall s | tilts F / B ° | E flight J | on feet at 1 / 2 N m, 30 Hz | at 1 / 2 N m, 300 Hz |"
-echo "|---|---|---|---|---|---|---|"
-for w in 0 3; do
-  for seed in 1 2 3; do
-    run="$out/w$w-seed$seed"
-    ./target/release/train --envs 2 --model models/gear.toml --seed "$seed" --still-weight "$w" --out "$run" > "$run.log" 2>&1
-    wall=$(grep -o 'in [0-9.]* s of wall time' "$run/report.md" | grep -o '[0-9.]*')
-    for t in 1 2; do
-      for hz in 30 300; do
-        ./target/release/policies eval --policy "$run" --landing rapier --landing-time 1.0 \
-          --landing-stall-torque "$t" --landing-contact-hz "$hz" --json > "$run.$t.$hz.json"
-      done
-    done
-    echo "| $w | $seed | $wall | $(python3 - "$run" <<'PY'
-import json, sys
-run = sys.argv[1]
-d = {(t, hz): json.load(open(f"{run}.{t}.{hz}.json")) for t in (1, 2) for hz in (30, 300)}
-a = d[(1, 30)]
-yes = lambda t, hz: "**yes**" if d[(t, hz)]["landing"]["on_feet"] else "no"
-print(f'{a["tilt_front_deg"]:.2f} / {a["tilt_back_deg"]:.2f} | {a["energy_j"]:.3f} | {yes(1, 30)} / {yes(2, 30)} | {yes(1, 300)} / {yes(2, 300)} |')
-PY
-)"
-  done
-done
+here=studies/landing_gear
+bash "$here/energy_weight.sh" 0 2.5 1 2 3
+bash "$here/energy_weight.sh" 3 2.5 1 2 3 | tail -n +3
