@@ -139,6 +139,10 @@ pub struct PpoConfig {
 /// root: the per-release oracle's (`policies oracle`).
 pub const ROBUST_TABLES: &str = "results/robust_oracle_tables";
 
+/// The `paper` recipe's energy weight after the last update on a robot with
+/// a landing gear ([`RunConfig::for_robot`]).
+pub const GEARED_ENERGY_WEIGHT_END: f64 = 5.0;
+
 /// Where the `robust` recipe's tables are: [`ROBUST_TABLES`] under the
 /// working folder when it is there, else under the checkout this binary
 /// was built from. The error names both places and how to make the tables.
@@ -238,7 +242,9 @@ pub struct Curriculum {
     /// an upright, landing-ready landing is found before work is squeezed out.
     #[arg(long, default_value_t = 1.0)]
     pub energy_weight_start: f64,
-    /// Energy weight after the last update, reached linearly. 2.5: see the reward's `energy_per_j`.
+    /// Energy weight after the last update, reached linearly. 2.5: see the
+    /// reward's `energy_per_j`; 5 on a robot with a landing gear (`--model`),
+    /// which forgives a less precise touch-down.
     #[arg(long, default_value_t = 2.5)]
     pub energy_weight_end: f64,
 }
@@ -704,12 +710,25 @@ impl RunConfig {
         }
     }
 
-    /// The recipe of `preset`.
+    /// The recipe of `preset` on the paper robot.
     pub fn of(preset: Preset) -> Self {
         match preset {
             Preset::Paper => Self::paper(),
             Preset::Robust => Self::robust(),
         }
+    }
+
+    /// The recipe of `preset` on `model`. On a robot with a landing gear the
+    /// `paper` run's energy weight ends at 5, not 2.5: the gear forgives a
+    /// touch-down a little less precise, so a joule can weigh more
+    /// (`studies/landing_gear/energy_weight.md`). Rigid legs keep 2.5, which
+    /// they need to stand at all.
+    pub fn for_robot(preset: Preset, model: RobotModel) -> Self {
+        let mut run = Self::of(preset);
+        if model.gear.is_some() && preset == Preset::Paper {
+            run.train.curriculum.energy_weight_end = GEARED_ENERGY_WEIGHT_END;
+        }
+        RunConfig { model, ..run }
     }
 
     /// The reward at the first update: `reward` with the curriculum's

@@ -125,23 +125,36 @@ const RESUME_FLAGS: [&str; 6] = [
 /// The most releases of the final evaluation: a million take about a minute.
 const MAX_EVAL_EPISODES: usize = 1_000_000;
 
-/// The value of `--preset` on the command line (`--preset X` or
-/// `--preset=X`), read before the parse proper so that its recipe can give
-/// every other flag its default; anything unreadable leaves it to the parse.
+/// The value of `flag` on the command line (`FLAG X` or `FLAG=X`), read
+/// before the parse proper; `None` when it is not there or not UTF-8 (the
+/// parse proper then reads it).
+fn flag_given<'a>(args: &'a [std::ffi::OsString], flag: &str) -> Option<&'a str> {
+    args.iter()
+        .enumerate()
+        .find_map(|(i, a)| match a.to_str()?.strip_prefix(flag) {
+            Some(v) if v.starts_with('=') => Some(&v[1..]),
+            Some("") => args.get(i + 1)?.to_str(),
+            _ => None,
+        })
+}
+
+/// The `--preset` given, so that its recipe can give every other flag its
+/// default; anything unreadable leaves it to the parse.
 fn preset_given(args: &[std::ffi::OsString]) -> Preset {
     use clap::ValueEnum;
-    let args: Vec<&str> = args.iter().filter_map(|a| a.to_str()).collect();
-    let value = args
-        .iter()
-        .enumerate()
-        .find_map(|(i, a)| match a.strip_prefix("--preset") {
-            Some(v) if v.starts_with('=') => Some(&v[1..]),
-            Some("") => args.get(i + 1).copied(),
-            _ => None,
-        });
-    value
+    flag_given(args, "--preset")
         .and_then(|v| Preset::from_str(v, false).ok())
         .unwrap_or(Preset::Paper)
+}
+
+/// The robot of the `--model` given, so that its recipe
+/// (`RunConfig::for_robot`) can give the other flags their defaults; without
+/// the flag, or with a file that does not load (the parse proper then says
+/// why), the paper robot.
+fn model_given(args: &[std::ffi::OsString]) -> RobotModel {
+    flag_given(args, "--model")
+        .and_then(|p| RobotModel::load(std::path::Path::new(p)).ok())
+        .unwrap_or_else(RobotModel::paper)
 }
 
 /// Each flag's default from `recipe`: the hyperparameters field by field
@@ -174,11 +187,11 @@ fn recipe_defaults(recipe: &RunConfig) -> Vec<(String, String)> {
     defaults
 }
 
-/// The command with the defaults of `preset`'s recipe.
-fn command_for(preset: Preset) -> clap::Command {
+/// The command with the defaults of `preset`'s recipe on `model`.
+fn command_for(preset: Preset, model: RobotModel) -> clap::Command {
     use clap::CommandFactory;
     let mut cmd = Cli::command();
-    for (id, value) in recipe_defaults(&RunConfig::of(preset)) {
+    for (id, value) in recipe_defaults(&RunConfig::for_robot(preset, model)) {
         cmd = cmd.mut_arg(id, |a| a.default_value(value));
     }
     cmd
@@ -192,7 +205,8 @@ fn parse_cli() -> Result<(Cli, RunConfig, Option<u64>)> {
     use clap::{parser::ValueSource, FromArgMatches};
     let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
     let preset = preset_given(&args);
-    let cmd = command_for(preset);
+    let model = model_given(&args);
+    let cmd = command_for(preset, model);
     let matches = cmd.clone().get_matches_from(&args);
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let given = |id: &str| matches.value_source(id) == Some(ValueSource::CommandLine);
@@ -225,7 +239,7 @@ fn parse_cli() -> Result<(Cli, RunConfig, Option<u64>)> {
             "--threads = {t} must be in [1, 256]"
         );
     }
-    let mut run = RunConfig::of(cli.preset);
+    let mut run = RunConfig::for_robot(cli.preset, model);
     let recipe_imitates = run.train.ppo.imitate.take();
     run.train = cli.train.clone();
     run.envs = cli.envs;

@@ -4,7 +4,7 @@ mod common;
 
 use cat_env::Preset;
 use cat_policies::LearnedPolicy;
-use cat_train::config::{PpoConfig, RunConfig, TrainConfig};
+use cat_train::config::{PpoConfig, RunConfig, TrainConfig, GEARED_ENERGY_WEIGHT_END};
 use cat_train::ppo::Trainer;
 use cat_train::run::{resume, save_checkpoint, RunDir, RUN_FILE};
 use std::path::Path;
@@ -381,6 +381,31 @@ fn the_robust_preset_brings_its_recipe_and_the_command_line_still_wins() {
         })
         .unwrap()
     );
+    // On a robot with a landing gear the `paper` recipe's energy weight ends
+    // at 5; the command line still wins, in either spelling of `--model`.
+    // The `robust` recipe does not move.
+    let gear = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/gear.toml");
+    let geared = run_with("paper", "g", &["--model", gear]);
+    let h = &geared.hyperparameters;
+    assert_eq!(h["energy_weight_end"], GEARED_ENERGY_WEIGHT_END);
+    assert_eq!(geared.trainer_state["reward"]["still"], 10.0);
+    let mut rigid_rest = paper.hyperparameters.clone();
+    rigid_rest["energy_weight_end"] = h["energy_weight_end"].clone();
+    assert_eq!(
+        *h, rigid_rest,
+        "of the hyperparameters only the energy weight's end moves"
+    );
+    let model_eq = format!("--model={gear}");
+    let own = run_with(
+        "paper",
+        "g1",
+        &[&model_eq, "--energy-weight-end", "3", "--still-weight", "7"],
+    );
+    assert_eq!(own.hyperparameters["energy_weight_end"], 3.0);
+    assert_eq!(own.trainer_state["reward"]["still"], 7.0);
+    let robust_geared = run_with("robust", "rg", &["--model", gear, "--imitate", tables]);
+    assert_eq!(robust_geared.hyperparameters["energy_weight_end"], 4.0);
+    assert_eq!(robust_geared.trainer_state["reward"]["still"], 0.0);
 }
 
 /// The `train` binary on `args`, its exit status and stderr.
