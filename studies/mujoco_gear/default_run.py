@@ -1,12 +1,12 @@
-"""The default run on the geared robot, seeds 1-10, each exact-drop
-touch-down handed to MuJoCo with its exact state and landed for 1.0 s, the
-servos holding, beside rapier's verdict on its 30 Hz contact.
+"""The default run on the geared robot, each seed's exact-drop touch-down
+(a file DIR/seedS.json each) handed to MuJoCo with its exact state and landed
+for 1.0 s, the servos holding, beside rapier's verdict on its 30 Hz contact.
 
-    bash studies/landing_gear/default_run_seeds.sh        # trains the seeds, each in RUNS/seedS (a mktemp folder)
+    RUNS=R bash studies/landing_gear/default_run_seeds.sh   # trains seeds 1-10 (SEEDS=...), each in R/seedS
     for s in 1 2 3 4 5 6 7 8 9 10; do
-        cargo run --release -p studies --bin touchdown_states -- RUNS/seed$s models/gear.toml exact > DIR/seed$s.json
+        cargo run --release -p studies --bin touchdown_states -- R/seed$s models/gear.toml exact > DIR/seed$s.json
     done
-    cd studies/mujoco_gear && python default_run.py DIR > default_run.md   # DIR: default_run/ holds them
+    cd studies/mujoco_gear && python default_run.py DIR > OUT.md
 """
 
 import json
@@ -25,7 +25,8 @@ def main():
     print("| seed | rapier 30 Hz | " + " | ".join(f"MuJoCo {label(c)}" for c, _ in grounds) + " |")
     print("|---|---|" + "---|" * len(grounds))
     yes = lambda b: "**yes**" if b else "no"
-    for seed in range(1, 11):
+    seeds = sorted(int(p.stem[len("seed"):]) for p in folder.glob("seed*.json"))
+    for seed in seeds:
         release = json.loads((folder / f"seed{seed}.json").read_text())["releases"][0]
         cells = [" / ".join(yes(v["on_feet"]) for v in release["rapier"])]
         for contact_s, timestep in grounds:
