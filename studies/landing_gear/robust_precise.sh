@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Does a sharper precise term make the geared robust policy aim better? The
-# robust recipe on the gear at --precise-scale S (10 in the recipe), seed 1,
+# robust recipe on the gear at --precise-scale S (10 in the recipe), seed 1 (or SEED),
 # then its 1000 robust releases landed as robust_falls.sh lands the committed
 # one, and the on-feet rate against the touch-down tilt.
 # Run from the repository's root: bash studies/landing_gear/robust_precise.sh S [RUN]
-# (RUN: a folder the training has already written, to land it again.)
+# (RUN: a folder the training has already written, to land it again; SEED=N
+# trains seed N instead of 1.)
 set -euo pipefail
 s=$1
 run=${2:-}
@@ -12,7 +13,7 @@ cargo build --release -p train -p policies >&2
 if [ -z "$run" ]; then
   run=$(mktemp -d)/robust_gear_ps$s
   ./target/release/train --preset robust --model models/gear.toml --precise-scale "$s" \
-    --out "$run" > "$run.log" 2>&1
+    --seed "${SEED:-1}" --out "$run" > "$run.log" 2>&1
 fi
 grep -o 'in [0-9.]* s of wall time' "$run/report.md"
 csv=$(mktemp -d)
